@@ -2,11 +2,13 @@
 cost on/off, distance route, team size. Prints a markdown table.
 
 Replay design: a reference run (analytic route, budget 10, collision cost on) goes along the
-straight path through the passage of data/quick.yaml; every variant then solves each update
-k from that run's previous target q_des[k-1], so all variants see the same inputs. Only the
-updates with the collision term active (object near an obstacle) are timed.
+references of data/quick.yaml with N robots: by default the real offline plan (MAPS^2, smoothing,
+footprint planner) sampled at the IK rate, or (`--references straight`) the hand-made straight
+squeeze through the passage. Every variant then solves each update k from that run's previous
+target q_des[k-1], so all variants see the same inputs. Only the updates with the collision term
+active (object near an obstacle) are timed.
 
-    .venv/bin/python benchmarks/ik_timing.py [--robots 2 3 4] [--budgets 5 10 20]
+    .venv/bin/python benchmarks/ik_timing.py [--robots 2 3 4] [--budgets 5 10 20] [--references plan|straight]
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import yaml
 
 from mmtrack.ik import OnlineIK, run_references, straight_references
 from mmtrack.notebook import scenario_path
+from mmtrack.plan import PlanSamples, plan_offline
 from mmtrack.scenario import scenario_from_dict
 
 
@@ -27,11 +30,18 @@ def scenario_with(n_robots: int):
     return scenario_from_dict(data)
 
 
+def references(scenario, kind: str, x_end: float) -> PlanSamples:
+    if kind == "straight":
+        return straight_references(scenario, x_end=x_end)
+    return plan_offline(scenario).samples(1.0 / scenario.ik.rate_hz)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 2, 4])
     parser.add_argument("--budgets", type=int, nargs="+", default=[5, 10, 20])
-    parser.add_argument("--x-end", type=float, default=1.5, help="end of the path (m)")
+    parser.add_argument("--references", choices=["plan", "straight"], default="plan")
+    parser.add_argument("--x-end", type=float, default=1.5, help="end of the straight path (m)")
     args = parser.parse_args(argv)
 
     print("| N | budget | collision cost | route | median ms | p99 ms | max ms | failed | updates |")
@@ -39,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.robots:
         s = scenario_with(n)
         ik = OnlineIK(s)
-        refs = straight_references(s, x_end=args.x_end)
+        refs = references(s, args.references, args.x_end)
         reference = run_references(ik, refs)
         steps = [k for k in range(1, len(refs.t)) if reference[k].collision_active]
         variants = [(False, "analytic")] + [(True, r) for r in ("analytic", "autodiff")]
@@ -49,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
                 for k in steps:
                     t0 = time.perf_counter()
                     rec = ik.solve(
-                        refs.t[k], refs.x_od[k], refs.b_ref[k], refs.yaw_ref[k], reference[k - 1].q_des,
+                        refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], reference[k - 1].q_des,
                         max_iterations=budget, collision=collision, route=route,
                     )
                     times.append(time.perf_counter() - t0)

@@ -34,7 +34,11 @@ Pairs (the paper's d_{r,o} and eq:selfcollision's C_forbid):
 
 Two routes give the same pairs and the same cost: `AutoDiffDistances` converts the diagram to
 AutoDiffXd and differentiates Drake's query (the paper's way); `AnalyticDistances` uses
-double-valued distances and the gradient n^T (J_Ca - J_Cb) from witness points.
+double-valued distances and the gradient n^T (J_Ca - J_Cb) from witness points and Jacobians.
+Every pair is sphere-sphere or sphere-box, whose distances and normals have closed forms: the
+analytic route evaluates them for all pairs at once in numpy (the per-pair calls into Drake
+cost more than the whole vectorised computation), and a test checks them against Drake's
+double-valued `ComputeSignedDistancePairClosestPoints`.
 """
 from __future__ import annotations
 
@@ -264,6 +268,28 @@ class DistanceTerms:
     n_pairs: int  # pairs within the cutoffs (those queried from Drake)
 
 
+@dataclass
+class _Screen:
+    """The pairs within the cutoffs at one q (indices into `IKGeometry.gids` / obstacle boxes) and
+    their exact distances d (m), from the numpy screening; obstacle pairs, then self pairs."""
+
+    obstacle: tuple[np.ndarray, np.ndarray, np.ndarray]  # (sphere, obstacle box, d)
+    spheres: tuple[np.ndarray, np.ndarray, np.ndarray]  # sphere-sphere self pairs (a, b, d)
+    object_box: tuple[np.ndarray, np.ndarray]  # spheres vs the object box (a, d)
+    min_obstacle: float  # m, over every obstacle pair (inf without obstacles)
+    min_self: float  # m, over every self pair
+
+    def gid_pairs(self, g: IKGeometry) -> list:
+        """The same pairs as GeometryId pairs, in the same order."""
+        (i, m, _), (a, b, _), (s, _) = self.obstacle, self.spheres, self.object_box
+        box = g.gids[-1]
+        return (
+            [(g.gids[k], g.obstacle_gids[j]) for k, j in zip(i, m)]
+            + [(g.gids[k], g.gids[j]) for k, j in zip(a, b)]
+            + [(g.gids[k], box) for k in s]
+        )
+
+
 class _Distances:
     """Common part of both routes: numpy screening on the double plant, and the sums of phi."""
 
@@ -271,95 +297,112 @@ class _Distances:
                  potential: Potential, self_potential: Potential):
         self.plant, self.ctx = plant, plant_context
         self.sg, self.sg_ctx = scene_graph, sg_context
-        self.geometry = geometry
+        self.geometry = g = geometry
         self.potential, self.self_potential = potential, self_potential
-        self._bodies = list({b.index(): b for b in geometry.bodies}.values())
+        self._bodies = list({b.index(): b for b in g.bodies}.values())
+        self._body_index = [int(b.index()) for b in self._bodies]
+        self._poses = plant.get_body_poses_output_port()
         slot = {b.index(): k for k, b in enumerate(self._bodies)}
-        self._slot = np.array([slot[b.index()] for b in geometry.bodies])  # moving geometry -> body
-        self._R_BG = np.array([geometry.X_BG[g].rotation().matrix() for g in geometry.gids])
+        self._slot = np.array([slot[b.index()] for b in g.bodies])  # moving geometry -> body
+        self._object_slot = self._slot[-1]
+        box = g.self_b == len(g.gids) - 1
+        self._ss = g.self_a[~box], g.self_b[~box]  # sphere-sphere self pairs
+        self._sb = g.self_a[box]  # spheres vs the object box
         self._X = np.zeros((len(self._bodies), 3, 4))  # body poses X_WB at the last screening
-        self._index = {gid: k for k, gid in enumerate(geometry.gids)}  # moving geometry index; obstacles absent
+        self._c = np.zeros((len(g.gids), 3))  # sphere centres (and the object box's) in W, likewise
 
-    def screen(self, obstacle_distance: float, self_distance: float):
-        """Exact signed distances of every pair in numpy at the plant context's q (sphere-sphere,
-        sphere-box). Returns the obstacle pairs (moving index, obstacle index) and the self pairs
-        (moving indices) within the given distances, and the smallest obstacle and self distances (m)."""
+    def screen(self, q: np.ndarray, obstacle_distance: float, self_distance: float) -> _Screen:
+        """Exact signed distances of every pair in numpy at q (sphere-sphere, sphere-box), keeping
+        the obstacle pairs within `obstacle_distance` and the self pairs within `self_distance` (m)."""
         g = self.geometry
-        self._X = np.array([self.plant.EvalBodyPoseInWorld(self.ctx, b).GetAsMatrix34() for b in self._bodies])
-        X = self._X[self._slot]
-        c = (X[:, :, :3] @ g.p_BC[:, :, None])[:, :, 0] + X[:, :, 3]
-        a, b = g.self_a, g.self_b
+        self.plant.SetPositions(self.ctx, q)
+        poses = self._poses.Eval(self.ctx)
+        self._X = X = np.array([poses[k].GetAsMatrix34() for k in self._body_index])
+        Xg = X[self._slot]
+        self._c = c = (Xg[:, :, :3] @ g.p_BC[:, :, None])[:, :, 0] + Xg[:, :, 3]
+        a, b = self._ss
         diff = c[a] - c[b]
-        d_self = np.sqrt((diff * diff).sum(axis=1)) - g.radius[a] - g.radius[b]
-        box = b == len(g.gids) - 1  # pairs with the object box
-        X_WO = X[-1]
-        d_self[box] = box_signed_distance((c[a[box]] - X_WO[:, 3]) @ X_WO[:, :3], g.object_half_size) - g.radius[a[box]]
+        d_ss = np.sqrt((diff * diff).sum(axis=1)) - g.radius[a] - g.radius[b]
+        X_WO = X[self._object_slot]
+        s = self._sb
+        d_sb = box_signed_distance((c[s] - X_WO[:, 3]) @ X_WO[:, :3], g.object_half_size) - g.radius[s]
         oa = g.obstacle_a
         p_B = np.einsum("mji,nmj->nmi", g.R_WB, c[oa][:, None, :] - g.p_WB[None])  # (n, m, 3) in each box frame
         d_obs = box_signed_distance(p_B, g.half_size[None]) - g.radius[oa][:, None]
         i, m = np.nonzero(d_obs < obstacle_distance)
-        keep = d_self < self_distance
-        return (
-            (oa[i], m),
-            (a[keep], b[keep]),
+        kss, ksb = d_ss < self_distance, d_sb < self_distance
+        return _Screen(
+            (oa[i], m, d_obs[i, m]),
+            (a[kss], b[kss], d_ss[kss]),
+            (s[ksb], d_sb[ksb]),
             float(d_obs.min()) if d_obs.size else math.inf,
-            float(d_self.min()),
+            float(min(d_ss.min(initial=math.inf), d_sb.min(initial=math.inf))),
         )
 
-    def _candidates(self, q: np.ndarray, obstacles: bool, self_pairs: bool):
-        """Screened GeometryId pairs at q (obstacle pairs first), the obstacle-pair count and the two minima."""
-        self.plant.SetPositions(self.ctx, q)
-        (oa, om), (sa, sb), d_obs, d_self = self.screen(
-            self.potential.cutoff if obstacles else -math.inf, self.self_potential.cutoff if self_pairs else -math.inf
+    def _screen_for(self, q: np.ndarray, obstacles: bool, self_pairs: bool) -> _Screen:
+        return self.screen(
+            q, self.potential.cutoff if obstacles else -math.inf, self.self_potential.cutoff if self_pairs else -math.inf
         )
-        g = self.geometry
-        ids = [(g.gids[i], g.obstacle_gids[j]) for i, j in zip(oa, om)] + [(g.gids[i], g.gids[j]) for i, j in zip(sa, sb)]
-        return ids, len(oa), (d_obs, d_self)
 
-    def _sum(self, d: np.ndarray, n_obstacle: int, grads: np.ndarray, mins: tuple[float, float]) -> DistanceTerms:
+    def _sum(self, d: np.ndarray, n_obstacle: int, grads: np.ndarray, s: _Screen) -> DistanceTerms:
         """d: pair distances, obstacle pairs first; grads: (n_pairs, nx) gradients of each d."""
         out = []
         for potential, rows in ((self.potential, slice(0, n_obstacle)), (self.self_potential, slice(n_obstacle, None))):
             phi, dphi = potential(d[rows])
             out.append((float(phi.sum()), dphi @ grads[rows]))
-        return DistanceTerms(out[0][0], out[0][1], out[1][0], out[1][1], mins[0], mins[1], len(d))
+        return DistanceTerms(out[0][0], out[0][1], out[1][0], out[1][1], s.min_obstacle, s.min_self, len(d))
 
 
 class AnalyticDistances(_Distances):
-    """Double-valued signed distances; d's gradient n_BA_W^T (J_v_WCa - J_v_WCb) from witness points."""
+    """Double-valued signed distances and their gradient n^T (J_v,A(C) - J_v,B(C)) from witness points
+    and Jacobians (n: the unit normal from B to A, C: the sphere centre, on the line of the witness
+    points, seen as a point of either body). Every pair is sphere-sphere or sphere-box, so the
+    distances and normals have closed forms, evaluated for all pairs at once in numpy; a test
+    checks them against Drake's double-valued query (`ComputeSignedDistancePairClosestPoints`)."""
+
+    def pairs(self, q: np.ndarray, obstacles: bool, self_pairs: bool) -> tuple[_Screen, np.ndarray]:
+        """The screened pairs at q and their unit normals n (k, 3) in W, from side B to side A (the sphere)."""
+        g = self.geometry
+        s = self._screen_for(q, obstacles, self_pairs)
+        c, X_WO = self._c, self._X[self._object_slot]
+        (i, m, _), (a, b, _), (k, _) = s.obstacle, s.spheres, s.object_box
+        p_B = np.einsum("kji,kj->ki", g.R_WB[m], c[i] - g.p_WB[m])
+        n_o = np.einsum("kij,kj->ki", g.R_WB[m], box_normal(p_B, g.half_size[m]))
+        diff = c[a] - c[b]
+        n_ss = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-12)[:, None]
+        n_sb = box_normal((c[k] - X_WO[:, 3]) @ X_WO[:, :3], g.object_half_size) @ X_WO[:, :3].T
+        return s, np.concatenate([n_o, n_ss, n_sb])
 
     def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool) -> DistanceTerms:
-        nx = dq_dx.shape[1]
-        ids, n_obstacle, mins = self._candidates(q, obstacles, self_pairs)
-        query = self.sg.get_query_output_port().Eval(self.sg_ctx)
-        pairs = [query.ComputeSignedDistancePairClosestPoints(a, b) for a, b in ids]
-        grads = np.zeros((len(pairs), nx))
-        if pairs:
-            g, W = self.geometry, self.plant.world_frame()
-            n = np.array([p.nhat_BA_W for p in pairs])
-            # Drake may return a pair as (B, A): index the sides by the result's ids.
-            ia = np.array([self._index.get(p.id_A, -1) for p in pairs])
-            ib = np.array([self._index.get(p.id_B, -1) for p in pairs])
-            slots = np.unique(np.concatenate([self._slot[ia[ia >= 0]], self._slot[ib[ib >= 0]]]))
-            J = {
-                k: self.plant.CalcJacobianSpatialVelocity(
-                    self.ctx, JacobianWrtVariable.kQDot, self._bodies[k].body_frame(), np.zeros(3), W, W
-                ) @ dq_dx
-                for k in slots
-            }
-            for sign, index, p_GC in ((1.0, ia, [p.p_ACa for p in pairs]), (-1.0, ib, [p.p_BCb for p in pairs])):
-                moving = index >= 0
-                if not moving.any():
-                    continue
-                i = index[moving]
-                p_BC = (self._R_BG[i] @ np.array(p_GC)[moving][:, :, None])[:, :, 0] + g.p_BC[i]
-                slot = self._slot[i]
-                r_W = (self._X[slot, :, :3] @ p_BC[:, :, None])[:, :, 0]  # witness points from the body origins
-                rxn = _cross(r_W, n[moving])
-                # d(d)/dx = n^T (J_v + [w] x r) = n^T J_v + (r x n)^T J_w, per pair
-                Js = np.array([J[k] for k in slot])
-                grads[moving] += sign * (np.einsum("ki,kij->kj", n[moving], Js[:, 3:]) + np.einsum("ki,kij->kj", rxn, Js[:, :3]))
-        return self._sum(np.array([p.distance for p in pairs]), n_obstacle, grads, mins)
+        s, n = self.pairs(q, obstacles, self_pairs)
+        (i, _, d_o), (a, b, d_ss), (k, d_sb) = s.obstacle, s.spheres, s.object_box
+        sphere = np.concatenate([i, a, k])  # side A of every pair: a sphere
+        slot_b = np.concatenate([np.full(len(i), -1), self._slot[b], np.full(len(k), self._object_slot)])
+        grads = np.zeros((len(sphere), dq_dx.shape[1]))
+        if len(sphere):
+            C, slot_a = self._c[sphere], self._slot[sphere]
+            J = self._jacobians(np.unique(np.concatenate([slot_a, slot_b[slot_b >= 0]])), dq_dx)
+            grads = self._point_gradient(J, slot_a, C, n)
+            moving = slot_b >= 0
+            if moving.any():
+                grads[moving] -= self._point_gradient(J, slot_b[moving], C[moving], n[moving])
+        return self._sum(np.concatenate([d_o, d_ss, d_sb]), len(i), grads, s)
+
+    def _jacobians(self, slots: np.ndarray, dq_dx: np.ndarray) -> dict:
+        """Spatial velocity Jacobians (6, nx) of the bodies' origins in W, by body slot."""
+        W = self.plant.world_frame()
+        return {
+            k: self.plant.CalcJacobianSpatialVelocity(
+                self.ctx, JacobianWrtVariable.kQDot, self._bodies[k].body_frame(), np.zeros(3), W, W
+            ) @ dq_dx
+            for k in slots
+        }
+
+    def _point_gradient(self, J: dict, slots: np.ndarray, C: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """n^T dp_WC/dx for points C (k, 3) fixed in the bodies `slots`: n^T J_v + ((C - p_WB) x n)^T J_w."""
+        Js = np.array([J[k] for k in slots])
+        rxn = _cross(C - self._X[slots, :, 3], n)
+        return np.einsum("ki,kij->kj", n, Js[:, 3:]) + np.einsum("ki,kij->kj", rxn, Js[:, :3])
 
 
 class AutoDiffDistances(_Distances):
@@ -376,12 +419,25 @@ class AutoDiffDistances(_Distances):
 
     def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool) -> DistanceTerms:
         nx = dq_dx.shape[1]
-        ids, n_obstacle, mins = self._candidates(q, obstacles, self_pairs)  # screened on the double plant
+        s = self._screen_for(q, obstacles, self_pairs)  # screened on the double plant
         self.plant_ad.SetPositions(self.ctx_ad, InitializeAutoDiff(q, dq_dx).ravel())
         query = self.sg_ad.get_query_output_port().Eval(self.sg_ctx_ad)
-        dist = [query.ComputeSignedDistancePairClosestPoints(a, b).distance for a, b in ids]
+        dist = [query.ComputeSignedDistancePairClosestPoints(a, b).distance for a, b in s.gid_pairs(self.geometry)]
         grads = np.array([_derivatives(d, nx) for d in dist]).reshape(len(dist), nx)
-        return self._sum(np.array([d.value() for d in dist]), n_obstacle, grads, mins)
+        return self._sum(np.array([d.value() for d in dist]), len(s.obstacle[0]), grads, s)
+
+
+def box_normal(p_B: np.ndarray, half_size: np.ndarray) -> np.ndarray:
+    """Unit gradient of the box signed distance at points p_B (k, 3) in the box frame (the outward
+    normal of the nearest face, edge or corner; inside, of the nearest face)."""
+    q = np.abs(p_B) - half_size
+    n = p_B - np.clip(p_B, -half_size, half_size)  # outside: from the nearest box point
+    inside = q.max(axis=-1) <= 0.0
+    rows = np.nonzero(inside)[0]
+    axis = q[rows].argmax(axis=-1)
+    n[rows] = 0.0
+    n[rows, axis] = np.where(p_B[rows, axis] >= 0.0, 1.0, -1.0)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -27,7 +27,10 @@ E_i) coincide with the same points of the object. An OrientationConstraint would
 for rigidr but wrecks fixed-iteration SNOPT (DRAKE-FACTS.md); points need no quaternion.
 
 Solved by SNOPT for a fixed number of major iterations (the paper's Remark), warm-started from
-the previous target. Costs and constraints are single vectorised evaluators that compute the
+the previous target. SNOPT works on x - x_origin, x_origin = (q0, x_od, rpy0), so its relative
+"Major step limit" (`IKParams.snopt_step_limit`, ||dx|| <= r (1 + ||x - x_origin||)) bounds the
+steps the same way anywhere in the world: short steps keep the steep collision potential from
+sending the line search back and forth. Costs and constraints are single vectorised evaluators that compute the
 kinematics once per x. The collision terms come from `mmtrack.collision` by either route.
 """
 from __future__ import annotations
@@ -53,6 +56,7 @@ from mmtrack.collision import (
     base_sphere_radius,
     prepare_ik_geometry,
 )
+from mmtrack.plan import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.team import Team, X_WO_start, add_team
 
@@ -181,7 +185,7 @@ class OnlineIK:
         # Grasp points: P_O in the object frame, P_E (the same points) in each hand frame.
         self.P_O = np.array([[0, 0, 0], [GRASP_LEVER, 0, 0], [0, GRASP_LEVER, 0]], float).T  # (3, 3) columns
         self.X_EO = [X_OG.inverse() for X_OG in team.X_OG]
-        self.P_E = [X_EO.multiply(self.P_O) for X_EO in self.X_EO]
+        self.P_E = np.array([X_EO.multiply(self.P_O) for X_EO in self.X_EO])  # (N, 3, 3 points)
         q_init = team.plant.GetDefaultPositions()
         self.q_initial = q_init[self.q_idx].copy()
         self.theta0 = [q_init[r.q_indices[3:]] for r in team.robots]
@@ -193,6 +197,7 @@ class OnlineIK:
         self.upper = np.concatenate([hi, [np.inf] * 3, [tilt, tilt, np.inf]])
         self._I3x3 = np.tile(np.eye(3), (3, 1))
         self.base_pairs = [(i, j) for i in range(self.n) for j in range(i + 1, self.n)]
+        self._pair_i, self._pair_j = np.array(self.base_pairs, int).reshape(-1, 2).T
         self.base_clearance = 2 * base_sphere_radius(scenario) + p.self_d_safe  # m, between base centres
         self.b_cols = np.concatenate([[10 * i, 10 * i + 1] for i in range(self.n)])
 
@@ -202,6 +207,7 @@ class OnlineIK:
         self._obstacles_on = False
         self._self_on = True
         self._evaluations = 0
+        self._origin = np.zeros(self.nx)  # SNOPT's decision vector is x - _origin
 
     # ---------------------------------------------------------------- program
     def _build_program(self) -> None:
@@ -209,7 +215,9 @@ class OnlineIK:
         self.x = x = prog.NewContinuousVariables(self.nx, "x")
         self.reg_vars = np.concatenate([x[: self.nr], x[self.nr + 3 :]])
         n_reg = len(self.reg_vars)
-        self.posture_cost = prog.AddQuadraticCost(np.eye(n_reg), np.zeros(n_reg), 0.0, self.reg_vars, is_convex=True)
+        # SNOPT works on x - x_origin (see `solve`), so the posture reference is 0 there.
+        w = self.params.posture_weight
+        self.posture_cost = prog.AddQuadraticCost(2 * w * np.eye(n_reg), np.zeros(n_reg), 0.0, self.reg_vars, is_convex=True)
         prog.AddCost(self._cost, x)
         # Rows: the grasp points (= 0), then the base pairs' ||b_i - b_j||^2 - (2 r + margin)^2 (>= 0).
         n_pairs = len(self.base_pairs)
@@ -241,10 +249,20 @@ class OnlineIK:
         q[self.quat_idx], self.dq_dx[self.quat_idx, self.nr + 3 :] = _quaternion_rpy(x[self.nr + 3 :])
         return q, self.dq_dx
 
-    def _evaluate(self, x: np.ndarray) -> dict:
-        """Everything at x, once per x: grasp residual, object cost, collision terms, with gradients."""
-        if self._cache_x is not None and np.array_equal(x, self._cache_x):
-            return self._cache
+    def _evaluate(self, x: np.ndarray, collision: bool = True) -> dict:
+        """Everything at x, once per x: grasp residual, object cost and (unless `collision` is False)
+        the collision terms, with gradients."""
+        if self._cache_x is None or not np.array_equal(x, self._cache_x):
+            self._cache = self._kinematics(x)
+            self._cache_x = x.copy()
+        e = self._cache
+        if collision and "terms" not in e:
+            on = self._obstacles_on or self._self_on
+            e["terms"] = self.routes[self.route].evaluate(e["q"], e["dq_dx"], self._obstacles_on, self._self_on) if on else None
+        return e
+
+    def _kinematics(self, x: np.ndarray) -> dict:
+        """The grasp residual, the object cost and the base-pair constraint at x, with gradients."""
         self._evaluations += 1
         q, dq_dx = self.q_of_x(x)
         plant, ctx, W = self.plant, self.ctx, self.plant.world_frame()
@@ -257,39 +275,34 @@ class OnlineIK:
         J_obj = np.zeros((9, self.nx))
         J_obj[:, self.nr : self.nr + 3] = self._I3x3
         J_obj[:, self.nr + 3 :] = np.stack([(R.CalcRotationMatrixDt(e) @ self.P_O).T.ravel() for e in np.eye(3)], axis=1)
-        res = np.empty(9 * self.n)
-        J_res = np.empty((9 * self.n, self.nx))
-        c_obj, g_obj = 0.0, np.zeros(self.nx)
+        X_WE = [r.E.CalcPoseInWorld(ctx) for r in self.team.robots]
+        R_WE = np.array([X.rotation().matrix() for X in X_WE])
+        p_WE = np.array([X.translation() for X in X_WE])
+        J = np.array([
+            plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W) for r in self.team.robots
+        ]) @ dq_dx  # (N, 6, nx)
+        rel = np.einsum("nij,njk->nki", R_WE, self.P_E)  # (N, 3 points, 3): the grasp points relative to p_WE
+        # v_P = v_E + w x rel = v_E - [rel]x w, for every hand's three points at once.
+        J_hand = J[:, None, 3:] - _skew(rel.reshape(-1, 3)).reshape(self.n, 3, 3, 3) @ J[:, None, :3]  # (N, 3, 3, nx)
+        res = ((rel + p_WE[:, None]).reshape(self.n, 9) - p_obj).ravel()
+        J_res = (J_hand.reshape(self.n, 9, self.nx) - J_obj).reshape(9 * self.n, self.nx)
+        e = rel[:, 0] + p_WE - self._x_od  # each hand's object centre R_WE p_EO + p_WE, minus x_od
         w_o = self.params.object_weight
-        for i, r in enumerate(self.team.robots):
-            X_WE = r.E.CalcPoseInWorld(ctx)
-            J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W) @ dq_dx
-            rel = (X_WE.rotation().matrix() @ self.P_E[i]).T  # (3 points, 3): points relative to p_WE
-            # v_P = v_E + w x rel = v_E - [rel]x w, for the three points at once.
-            J_hand = (J[3:] - _skew(rel) @ J[:3]).reshape(9, self.nx)
-            rows = slice(9 * i, 9 * i + 9)
-            res[rows] = (rel + X_WE.translation()).ravel() - p_obj
-            J_res[rows] = J_hand - J_obj
-            e = rel[0] + X_WE.translation() - self._x_od  # hand i's object centre R_WE p_EO + p_WE, minus x_od
-            c_obj += w_o * e @ e
-            g_obj += 2.0 * w_o * e @ J_hand[:3]
+        c_obj = w_o * float((e * e).sum())
+        g_obj = 2.0 * w_o * np.einsum("ni,nij->j", e, J_hand[:, 0])
         # eq:selfcollision for the bases: a constraint (the penalty lets big spheres tunnel).
-        base = np.zeros(len(self.base_pairs))
-        J_base = np.zeros((len(self.base_pairs), self.nx))
-        for k, (i, j) in enumerate(self.base_pairs):
-            diff = x[10 * i : 10 * i + 2] - x[10 * j : 10 * j + 2]
-            base[k] = diff @ diff - self.base_clearance**2
-            J_base[k, 10 * i : 10 * i + 2], J_base[k, 10 * j : 10 * j + 2] = 2 * diff, -2 * diff
-        terms = None
-        if self._obstacles_on or self._self_on:
-            terms = self.routes[self.route].evaluate(q, dq_dx, self._obstacles_on, self._self_on)
-        self._cache_x = x.copy()
-        self._cache = dict(res=res, J_res=J_res, base=base, J_base=J_base, c_obj=c_obj, g_obj=g_obj, terms=terms)
-        return self._cache
+        b = x[self.b_cols].reshape(self.n, 2)
+        diff = b[self._pair_i] - b[self._pair_j]
+        base = (diff * diff).sum(axis=1) - self.base_clearance**2
+        J_base = np.zeros((len(diff), self.nx))
+        rows = np.arange(len(diff))[:, None]
+        J_base[rows, 10 * self._pair_i[:, None] + [0, 1]] = 2 * diff
+        J_base[rows, 10 * self._pair_j[:, None] + [0, 1]] = -2 * diff
+        return dict(q=q, dq_dx=dq_dx.copy(), res=res, J_res=J_res, base=base, J_base=J_base, c_obj=c_obj, g_obj=g_obj)
 
     def _cost(self, x):
         v, dv = _split(x)
-        e = self._evaluate(v)
+        e = self._evaluate(v + self._origin)
         c, g = e["c_obj"], e["g_obj"].copy()
         if e["terms"] is not None:
             c += e["terms"].cost_obstacle + e["terms"].cost_self
@@ -298,7 +311,7 @@ class OnlineIK:
 
     def _constraints(self, x):
         v, dv = _split(x)
-        e = self._evaluate(v)
+        e = self._evaluate(v + self._origin)
         g, J = np.concatenate([e["res"], e["base"]]), np.vstack([e["J_res"], e["J_base"]])
         return g if dv is None else InitializeAutoDiff(g, J @ dv).ravel()
 
@@ -350,10 +363,10 @@ class OnlineIK:
         self._cache_x = None
         self._evaluations = 0
 
-        x_ref = np.concatenate([self.q0(b_ref, yaw_ref), [0.0, 0.0, self.yaw_o0 if yaw_o_ref is None else yaw_o_ref]])
-        n_reg = len(x_ref)
-        w = p.posture_weight
-        self.posture_cost.evaluator().UpdateCoefficients(2 * w * np.eye(n_reg), -2 * w * x_ref, w * x_ref @ x_ref)
+        # SNOPT's decision vector is x - x_origin, x_origin = (q0, x_od, rpy0): its "Major step
+        # limit", relative to 1 + ||x||, then means the same anywhere in the world.
+        rpy0 = [0.0, 0.0, self.yaw_o0 if yaw_o_ref is None else yaw_o_ref]
+        self._origin = np.concatenate([self.q0(b_ref, yaw_ref), self._x_od, rpy0])
         lower, upper = self.lower.copy(), self.upper.copy()
         # line_passage:blim, b_ref - nu <= b <= b_ref + nu, clipped to what one update can reach
         # from the previous target: a team that fell behind its plan is led back to it over
@@ -362,7 +375,7 @@ class OnlineIK:
         reach = p.max_joint_step
         lower[self.b_cols] = np.clip(b_ref.ravel() - p.base_tolerance, b_prev - reach, b_prev + reach)
         upper[self.b_cols] = np.clip(b_ref.ravel() + p.base_tolerance, b_prev - reach, b_prev + reach)
-        self.bounds.evaluator().set_bounds(lower, upper)
+        self.bounds.evaluator().set_bounds(lower - self._origin, upper - self._origin)
 
         p_prev, rpy_prev = self.object_pose_of(q_prev)
         x_prev = np.concatenate([q_prev, p_prev, rpy_prev])
@@ -374,10 +387,10 @@ class OnlineIK:
         x_init[self.nr : self.nr + 2] += step
         x_init = np.clip(x_init, lower, upper)
         iterations = p.max_iterations if max_iterations is None else max_iterations
-        result = self.solver.Solve(self.prog, x_init, self._solver_options(iterations))
+        result = self.solver.Solve(self.prog, x_init - self._origin, self._solver_options(iterations))
         info = int(result.get_solver_details().info)
-        x_snopt = result.GetSolution(self.x)
-        raw = float(np.abs(self._evaluate(x_snopt)["res"]).max()) if np.all(np.isfinite(x_snopt)) else math.inf
+        x_snopt = result.GetSolution(self.x) + self._origin
+        raw = float(np.abs(self._evaluate(x_snopt, collision=False)["res"]).max()) if np.all(np.isfinite(x_snopt)) else math.inf
         x_sol = self._restore_grasp(x_snopt, lower, upper)
         evaluations = self._evaluations
 
@@ -405,7 +418,7 @@ class OnlineIK:
         for _ in range(GRASP_PROJECTION_STEPS):
             if not np.all(np.isfinite(x)):
                 break
-            e = self._evaluate(x)
+            e = self._evaluate(x, collision=False)
             if np.abs(e["res"]).max() < 1e-6:
                 break
             J = e["J_res"]
@@ -432,8 +445,8 @@ class OnlineIK:
     def _record(self, t_k: float, x: np.ndarray, info: int, budget: int, evaluations: int) -> IKRecord:
         """Evaluate every reported quantity at x (double values)."""
         x = np.where(np.isfinite(x), x, 0.0)
-        e = self._evaluate(x)
-        q, _ = self.q_of_x(x)
+        e = self._evaluate(x, collision=False)
+        q = e["q"]
         plant, ctx = self.plant, self.ctx
         plant.SetPositions(ctx, q)
         X_WO = RigidTransform(RollPitchYaw(x[self.nr + 3 :]), x[self.nr : self.nr + 3])
@@ -445,8 +458,8 @@ class OnlineIK:
             err_R = max(err_R, float(X_WE.rotation().inverse().multiply(X_WG.rotation()).ToAngleAxis().angle()))
             err_o = max(err_o, float(np.linalg.norm(X_WE.multiply(X_EO).translation() - self._x_od)))
         reg = np.concatenate([x[: self.nr], x[self.nr + 3 :]])
-        c_posture = float(self.posture_cost.evaluator().Eval(reg)[0])
-        terms = self.routes["analytic"].evaluate(q, self.dq_dx, True, True)
+        c_posture = float(self.posture_cost.evaluator().Eval(reg - np.delete(self._origin, np.s_[self.nr : self.nr + 3]))[0])
+        terms = self.routes["analytic"].evaluate(q, e["dq_dx"], True, True)
         return IKRecord(
             t=float(t_k),
             q_des=x[: self.nr].copy(),
@@ -505,16 +518,6 @@ def _split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 # ----------------------------------------------------------------- references
-@dataclass
-class References:
-    """Hand-made stage-2/3 stand-ins: object targets and base references at IK update times."""
-
-    t: np.ndarray  # (K,) s
-    x_od: np.ndarray  # (K, 3) m
-    b_ref: np.ndarray  # (K, N, 2) m
-    yaw_ref: np.ndarray  # (K, N) rad
-
-
 def straight_references(
     scenario: Scenario,
     x_end: float,
@@ -523,9 +526,10 @@ def straight_references(
     passage_half_width: float = 0.8,
     clearance: float = 0.12,
     ramp: float = 0.8,
-) -> References:
-    """The nominal formation carried along a straight line y = const from the object's start to x_end,
-    squeezed in y while any base is near the passage [passage_x] x [-w, w] (quick.yaml's defaults).
+) -> PlanSamples:
+    """A hand-made stand-in for stages 2-3 at the IK update times: the nominal formation carried along
+    a straight line y = const from the object's start to x_end, squeezed in y while any base is near
+    the passage [passage_x] x [-w, w] (quick.yaml's defaults).
 
     The bases' |y| offsets are limited to w - r - clearance (r: the IK's base sphere radius);
     each base faces the object.
@@ -551,15 +555,15 @@ def straight_references(
         o[:, 1] *= 1.0 - blend * (1.0 - scale_min)
         b_ref[k] = x_od[k, :2] + o
         yaw_ref[k] = np.arctan2(-o[:, 1], -o[:, 0])
-    return References(t, x_od, b_ref, yaw_ref)
+    return PlanSamples(t, x_od, b_ref, yaw_ref)
 
 
-def run_references(ik: OnlineIK, refs: References, q_start: np.ndarray | None = None, **solve_kw) -> list[IKRecord]:
-    """Solve along the references, each solve warm-started from the previous target."""
+def run_references(ik: OnlineIK, refs: PlanSamples, q_start: np.ndarray | None = None, **solve_kw) -> list[IKRecord]:
+    """Solve at every sample of a plan (x_od, b_ref, yaw_ref), each solve warm-started from the previous target."""
     q = ik.q_initial.copy() if q_start is None else q_start
     records = []
     for k in range(len(refs.t)):
-        rec = ik.solve(refs.t[k], refs.x_od[k], refs.b_ref[k], refs.yaw_ref[k], q, **solve_kw)
+        rec = ik.solve(refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], q, **solve_kw)
         records.append(rec)
         q = rec.q_des
     return records

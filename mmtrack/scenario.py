@@ -227,7 +227,7 @@ class IKParams:
     object_weight: float = Field(default=100.0, gt=0)
     object_tilt_deg: float = Field(default=5.0, ge=0)
     self_collision: bool = True
-    snopt_step_limit: float = Field(default=0.05, gt=0)  # SNOPT "Major step limit" (relative)
+    snopt_step_limit: float = Field(default=0.02, gt=0)  # SNOPT "Major step limit" (relative to 1 + ||x - x_origin||, see mmtrack.ik)
     # Self-collision pairs: the same potential, sharper and closer (their nominal distances are small).
     self_alpha: float = Field(default=500.0, gt=0)
     self_d_safe: float = Field(default=0.03, gt=0)

@@ -70,6 +70,29 @@ def test_gradients_agree_between_routes_and_with_finite_differences(ik, passage_
             assert fd == pytest.approx(a.grad_obstacle[j], abs=1e-5)
 
 
+def test_analytic_distances_are_drakes_query(ik, passage_run):
+    """The analytic route's closed-form distances and normals equal Drake's double-valued
+    ComputeSignedDistancePairClosestPoints, for pairs apart and penetrating (centre inside a box)."""
+    _, records = passage_run
+    route, g = ik.routes["analytic"], ik.ik_team.geometry
+    near = records[int(np.argmax([r.cost_collision for r in records]))].q_des
+    inside = near.copy()
+    inside[0:2] = [0.0, 0.9]  # robot 0's base centre 0.1 m inside block_north (y >= 0.8)
+    checked = {"apart": 0, "penetrating": 0}
+    for q_robots in (near, inside):
+        q, _ = ik.q_of_x(ik.x_of(q_robots))
+        s, n = route.pairs(q, True, True)
+        d = np.concatenate([s.obstacle[2], s.spheres[2], s.object_box[1]])
+        query = ik.ik_team.team.scene_graph.get_query_output_port().Eval(ik.ik_team.sg_context)
+        for (a, b), d_k, n_k in zip(s.gid_pairs(g), d, n):
+            r = query.ComputeSignedDistancePairClosestPoints(a, b)
+            sign = 1.0 if r.id_A == a else -1.0  # Drake may return the pair as (B, A)
+            assert r.distance == pytest.approx(d_k, abs=1e-12)
+            assert np.allclose(sign * r.nhat_BA_W, n_k, atol=1e-9)
+            checked["penetrating" if d_k < 0 else "apart"] += 1
+    assert checked["apart"] > 5 and checked["penetrating"] >= 2
+
+
 def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
     """An unreachable target is flagged; the returned target is the best feasible iterate when
     it is nearer than the previous target, else the previous target itself; never a jump."""
