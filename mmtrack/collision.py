@@ -300,6 +300,7 @@ class _Distances:
         self.geometry = g = geometry
         self.potential, self.self_potential = potential, self_potential
         self._bodies = list({b.index(): b for b in g.bodies}.values())
+        self._frames = [b.body_frame() for b in self._bodies]
         self._body_index = [int(b.index()) for b in self._bodies]
         self._poses = plant.get_body_poses_output_port()
         slot = {b.index(): k for k, b in enumerate(self._bodies)}
@@ -393,7 +394,7 @@ class AnalyticDistances(_Distances):
         W = self.plant.world_frame()
         return {
             k: self.plant.CalcJacobianSpatialVelocity(
-                self.ctx, JacobianWrtVariable.kQDot, self._bodies[k].body_frame(), np.zeros(3), W, W
+                self.ctx, JacobianWrtVariable.kQDot, self._frames[k], np.zeros(3), W, W
             ) @ dq_dx
             for k in slots
         }
