@@ -30,8 +30,9 @@ Solved by SNOPT for a fixed number of major iterations (the paper's Remark), war
 the previous target. SNOPT works on x - x_origin, x_origin = (q0, x_od, rpy0), so its relative
 "Major step limit" (`IKParams.snopt_step_limit`, ||dx|| <= r (1 + ||x - x_origin||)) bounds the
 steps the same way anywhere in the world: short steps keep the steep collision potential from
-sending the line search back and forth. Costs and constraints are single vectorised evaluators that compute the
-kinematics once per x. The collision terms come from `mmtrack.collision` by either route.
+sending the line search back and forth. Costs and constraints are single vectorised evaluators
+that compute the kinematics once per x. The collision terms come from `mmtrack.collision` by
+either route.
 """
 from __future__ import annotations
 
