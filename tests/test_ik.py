@@ -1,12 +1,16 @@
 """Online IK (eq_passage:ik): collision-cost gradients, a passage of data/quick.yaml, failure handling."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from mmtrack.collision import Potential
 from mmtrack.ik import OnlineIK, run_references, straight_references
+from mmtrack.scenario import scenario_from_dict
 
+DATA = Path(__file__).resolve().parent.parent / "data"
 GRASP_TOLERANCE = 2e-3  # m: the IKParams default, the acceptance threshold of every solve
 
 
@@ -91,6 +95,29 @@ def test_analytic_distances_are_drakes_query(ik, passage_run):
             assert np.allclose(sign * r.nhat_BA_W, n_k, atol=1e-9)
             checked["penetrating" if d_k < 0 else "apart"] += 1
     assert checked["apart"] > 5 and checked["penetrating"] >= 2
+
+
+def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
+    """The world moved by d gives the same solves moved by d (SNOPT's relative step limit works on
+    x - x_origin, so it does not depend on where the origin of W is)."""
+    d = np.array([30.0, -20.0])
+    data = yaml.safe_load((DATA / "quick.yaml").read_text())
+    data["workspace"] = {"x": [v + d[0] for v in data["workspace"]["x"]], "y": [v + d[1] for v in data["workspace"]["y"]]}
+    for obs in data["obstacles"]:
+        obs["box"]["center"] = [obs["box"]["center"][0] + d[0], obs["box"]["center"][1] + d[1]]
+    data["object"]["start"] = [data["object"]["start"][0] + d[0], data["object"]["start"][1] + d[1], data["object"]["start"][2]]
+    data["task"]["formula"] = data["task"]["formula"].replace("[2.5, 0, 0.6]", f"[{2.5 + d[0]}, {d[1]}, 0.6]")
+    moved = OnlineIK(scenario_from_dict(data))
+    refs, records = passage_run
+    shift = np.tile(np.r_[d, np.zeros(8)], ik.n)  # the bases' x, y in each robot's 10 coordinates
+    active = [k for k in range(1, len(records)) if records[k].collision_active][:8]
+    assert len(active) == 8
+    for k in active:
+        a = ik.solve(refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], records[k - 1].q_des)
+        b = moved.solve(refs.t[k], refs.p_WO[k] + np.r_[d, 0.0], refs.b[k] + d, refs.yaw[k], records[k - 1].q_des + shift)
+        assert b.collision_active and b.success == a.success
+        assert np.allclose(b.q_des - shift, a.q_des, atol=1e-6)
+        assert b.cost_collision == pytest.approx(a.cost_collision, rel=1e-6, abs=1e-9)
 
 
 def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
