@@ -19,7 +19,8 @@ robot side is spheres, the obstacles are boxes.
   * the object: a grid of spheres covering the box (against obstacles), and its exact box
     (against the robots' links: sphere-box);
   * obstacles: Drake boxes; a polygon prism (Drake `Convex`, which AutoDiff cannot query) by
-    one box per face lying just inside it (`edge_boxes`): exact distances from outside.
+    one box per side face lying just inside it and thin slabs under its top (`prism_boxes`):
+    exact distances beside it and over its top, never too large near its top edges.
 Every sphere set covers its body, so d > 0 for the IK geometry implies no collision.
 
 Pairs (the paper's d_{r,o} and eq:selfcollision's C_forbid):
@@ -57,15 +58,21 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
+from scipy.spatial.distance import cdist
 
 from mmtrack.team import Team
 
 # m, how deep the boxes standing for a polygon obstacle's faces reach inside it. Near an acute
 # corner a face's box pokes out past the neighbouring face by about depth / tan(angle): keep it thin.
 EDGE_BOX_DEPTH = 0.02
+# m, the widest strip of the thin slabs standing for a polygon obstacle's top face.
+CAP_STRIP_WIDTH = 0.1
 # Bodies rigidly attached to the TCP (fixed joints after panda_joint7): the grasp fixes them to the object.
 HAND_GROUP = ("panda_link7", "panda_link8", "panda_hand", "panda_leftfinger", "panda_rightfinger")
 OBJECT_SPHERE_GRID = (4, 4)
+# m: the screening skips obstacle boxes this far from the robots by a bounding-box test, so the
+# smallest robot-obstacle distance it reports is exact below this distance (else a lower bound or inf).
+OBSTACLE_REPORT_DISTANCE = 1.0
 
 
 @dataclass(frozen=True)
@@ -167,8 +174,8 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
         if obs.box is not None:
             obstacles.append(gid)
         else:
-            for k, (X_WS, box) in enumerate(edge_boxes(obs.footprint, obs.height)):
-                obstacles.append(register(None, X_WS, box, f"obstacle_{obs.name}_edge{k}"))
+            for k, (X_WS, box) in enumerate(prism_boxes(obs.footprint, obs.height)):
+                obstacles.append(register(None, X_WS, box, f"obstacle_{obs.name}_box{k}"))
 
     robot_of = {int(r.model): r.index for r in team.robots}
     links, hand, object_box = [], [], None
@@ -223,29 +230,55 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
     )
 
 
-def edge_boxes(polygon: np.ndarray, height: float, depth: float = EDGE_BOX_DEPTH) -> list[tuple[RigidTransform, Box]]:
-    """A convex polygon prism (CCW footprint, m) as one box per edge, each lying inside the prism
-    against its edge face, `depth` m deep (less where the polygon is thinner).
+def prism_boxes(polygon: np.ndarray, height: float, depth: float = EDGE_BOX_DEPTH,
+                strip: float = CAP_STRIP_WIDTH) -> list[tuple[RigidTransform, Box]]:
+    """A convex polygon prism (CCW footprint, m, from the floor to `height`) as boxes, which both
+    distance routes handle (AutoDiff supports sphere-box pairs): one box per side face and thin
+    slabs under the top face.
 
-    Outside the prism, the distance to the nearest box is the distance to the prism (a convex
-    set's nearest point lies on its boundary), less at most about depth / tan(corner angle) where
-    a box pokes past an acute corner (conservative); penetration is seen up to `depth` (plus the
-    robot spheres' radii). Above the top face (or below the floor) the distance is to the rim,
-    an over-estimate: the obstacles are taller than the arms reach in practice, and the run's
-    judge (`mmtrack.analysis`) uses the true prisms. Boxes only, so both distance routes handle
-    them (AutoDiff supports sphere-box pairs).
+    Side boxes: one per edge, lying inside the prism against its face, `depth` m deep (less where
+    the polygon is thinner). Beside the prism the distance to the nearest box is the distance to
+    the prism (a convex set's nearest point lies on its boundary), less at most about
+    depth / tan(corner angle) where a box pokes past an acute corner; penetration through a face
+    is seen up to `depth` (plus the robot spheres' radii).
+    Top slabs: `depth` thick under the top face, in strips at most `strip` m wide parallel to the
+    longest edge, each as long as the polygon is wide anywhere in its strip. Together they contain
+    the top face: from above the distance is exact over the polygon and never too large near its
+    edges, where the slabs overhang the side faces by at most strip x |cot| of the edge's angle to
+    the strips (conservative, near the top rim only). The run's judge (`mmtrack.analysis`) uses the
+    true prisms.
     """
-    out = []
     v = np.asarray(polygon, float)
-    for a, b in zip(v, np.roll(v, -1, axis=0)):
-        u = (b - a) / np.linalg.norm(b - a)
+    edges = np.roll(v, -1, axis=0) - v
+    out = []
+    for a, e in zip(v, edges):
+        length = float(np.linalg.norm(e))
+        u = e / length
         inward = np.array([-u[1], u[0]])
-        # The polygon's extent along the inward normal bounds the box depth.
-        t = min(depth, float(np.max((v - a) @ inward)))
-        centre = (a + b) / 2 + inward * t / 2
-        X_WS = RigidTransform(RotationMatrix.MakeZRotation(math.atan2(u[1], u[0])), [centre[0], centre[1], height / 2])
-        out.append((X_WS, Box(float(np.linalg.norm(b - a)), t, height)))
+        t = min(depth, float(np.max((v - a) @ inward)))  # the polygon's extent along the inward normal
+        out.append(_box_on(a, u, (0.0, length), (0.0, t), (0.0, height)))
+    k = int(np.argmax(np.linalg.norm(edges, axis=1)))
+    a, u = v[k], edges[k] / np.linalg.norm(edges[k])
+    inward = np.array([-u[1], u[0]])
+    s, t = (v - a) @ u, (v - a) @ inward  # vertex coordinates along and across the longest edge
+    levels = np.linspace(0.0, t.max(), max(1, math.ceil(t.max() / strip)) + 1)
+    s_next, t_next = np.roll(s, -1), np.roll(t, -1)
+    for t0, t1 in zip(levels[:-1], levels[1:]):
+        inside = list(s[(t >= t0) & (t <= t1)])
+        for level in (t0, t1):  # where the edges cross the strip's sides
+            cross = (t - level) * (t_next - level) <= 0.0
+            cross &= t != t_next
+            inside += list(s[cross] + (level - t[cross]) / (t_next[cross] - t[cross]) * (s_next[cross] - s[cross]))
+        out.append(_box_on(a, u, (min(inside), max(inside)), (t0, t1), (height - depth, height)))
     return out
+
+
+def _box_on(a: np.ndarray, u: np.ndarray, s: tuple, t: tuple, z: tuple) -> tuple[RigidTransform, Box]:
+    """The box spanning s along u, t along u's left normal (from the floor point a) and z (m), in W."""
+    inward = np.array([-u[1], u[0]])
+    centre = a + u * (s[0] + s[1]) / 2 + inward * (t[0] + t[1]) / 2
+    X_WS = RigidTransform(RotationMatrix.MakeZRotation(math.atan2(u[1], u[0])), [centre[0], centre[1], (z[0] + z[1]) / 2])
+    return X_WS, Box(s[1] - s[0], t[1] - t[0], z[1] - z[0])
 
 
 def box_signed_distance(p_B: np.ndarray, half_size: np.ndarray) -> np.ndarray:
@@ -263,7 +296,7 @@ class DistanceTerms:
     grad_obstacle: np.ndarray
     cost_self: float
     grad_self: np.ndarray
-    min_obstacle: float  # m, over all robot-obstacle pairs (inf without obstacles)
+    min_obstacle: float  # m, over all robot-obstacle pairs, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
     min_self: float  # m, over all self pairs
     n_pairs: int  # pairs within the cutoffs (those queried from Drake)
 
@@ -276,7 +309,7 @@ class _Screen:
     obstacle: tuple[np.ndarray, np.ndarray, np.ndarray]  # (sphere, obstacle box, d)
     spheres: tuple[np.ndarray, np.ndarray, np.ndarray]  # sphere-sphere self pairs (a, b, d)
     object_box: tuple[np.ndarray, np.ndarray]  # spheres vs the object box (a, d)
-    min_obstacle: float  # m, over every obstacle pair (inf without obstacles)
+    min_obstacle: float  # m, over every obstacle pair, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
     min_self: float  # m, over every self pair
 
     def gid_pairs(self, g: IKGeometry) -> list:
@@ -307,8 +340,16 @@ class _Distances:
         self._slot = np.array([slot[b.index()] for b in g.bodies])  # moving geometry -> body
         self._object_slot = self._slot[-1]
         box = g.self_b == len(g.gids) - 1
-        self._ss = g.self_a[~box], g.self_b[~box]  # sphere-sphere self pairs
+        self._ss = a, b = g.self_a[~box], g.self_b[~box]  # sphere-sphere self pairs
+        self._ss_flat = a * len(g.gids) + b  # their entries in the flattened centre-distance matrix
+        self._ss_radii = g.radius[a] + g.radius[b]
         self._sb = g.self_a[box]  # spheres vs the object box
+        # Obstacle boxes: world-aligned bounding boxes, and p_B = R_WB^T p_W - R_WB^T p_WB as one product.
+        e = np.einsum("mij,mj->mi", np.abs(g.R_WB), g.half_size)
+        self._obs_lo, self._obs_hi = g.p_WB - e, g.p_WB + e
+        self._R_BW = np.ascontiguousarray(g.R_WB.transpose(0, 2, 1))
+        self._p_BW = np.einsum("mji,mj->mi", g.R_WB, g.p_WB)
+        self._r_max = float(g.radius[g.obstacle_a].max())
         self._X = np.zeros((len(self._bodies), 3, 4))  # body poses X_WB at the last screening
         self._c = np.zeros((len(g.gids), 3))  # sphere centres (and the object box's) in W, likewise
 
@@ -322,18 +363,20 @@ class _Distances:
         Xg = X[self._slot]
         self._c = c = (Xg[:, :, :3] @ g.p_BC[:, :, None])[:, :, 0] + Xg[:, :, 3]
         a, b = self._ss
-        diff = c[a] - c[b]
-        d_ss = np.sqrt((diff * diff).sum(axis=1)) - g.radius[a] - g.radius[b]
+        d_ss = cdist(c, c).ravel()[self._ss_flat] - self._ss_radii
         X_WO = X[self._object_slot]
         s = self._sb
         d_sb = box_signed_distance((c[s] - X_WO[:, 3]) @ X_WO[:, :3], g.object_half_size) - g.radius[s]
         oa = g.obstacle_a
-        p_B = np.einsum("mji,nmj->nmi", g.R_WB, c[oa][:, None, :] - g.p_WB[None])  # (n, m, 3) in each box frame
-        d_obs = box_signed_distance(p_B, g.half_size[None]) - g.radius[oa][:, None]
-        i, m = np.nonzero(d_obs < obstacle_distance)
+        co = c[oa]
+        gap = np.maximum(np.maximum(self._obs_lo - co.max(axis=0), co.min(axis=0) - self._obs_hi), 0.0)
+        near = np.nonzero(np.sqrt((gap * gap).sum(axis=1)) - self._r_max < max(obstacle_distance, OBSTACLE_REPORT_DISTANCE))[0]
+        p_B = (co @ self._R_BW[near].reshape(-1, 3).T - self._p_BW[near].ravel()).reshape(len(oa), len(near), 3)
+        d_obs = box_signed_distance(p_B, g.half_size[near][None]) - g.radius[oa][:, None]
+        i, j = np.nonzero(d_obs < obstacle_distance)
         kss, ksb = d_ss < self_distance, d_sb < self_distance
         return _Screen(
-            (oa[i], m, d_obs[i, m]),
+            (oa[i], near[j], d_obs[i, j]),
             (a[kss], b[kss], d_ss[kss]),
             (s[ksb], d_sb[ksb]),
             float(d_obs.min()) if d_obs.size else math.inf,

@@ -109,7 +109,7 @@ class IKRecord:
     cost_collision: float  # robot-obstacle sum of phi (the paper's "collision cost" figure)
     cost_self: float  # the same potential over the self-collision pairs
     collision_active: bool  # selective activation: object near an obstacle
-    min_distance: float  # smallest robot-obstacle signed distance (IK geometry); inf: none within the cutoff
+    min_distance: float  # smallest robot-obstacle signed distance (IK geometry), exact below collision.OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
     min_self_distance: float
     object_error: float  # max_i ||R_WEi p_EiO + p_WEi - x_od||
     grasp_error_p: float  # max_i ||p_WEi - p_WGi||, G_i the grasp frame on the solution's object pose

@@ -132,7 +132,7 @@ def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
     for _ in range(40):
         rec = ik.solve(0.0, x_od, b_ref, yaw_ref, q_prev)
         assert not rec.success and rec.reason
-        assert np.all(np.isfinite([rec.cost_total, rec.min_distance, rec.wall_time]))
+        assert np.all(np.isfinite([rec.cost_total, rec.wall_time])) and rec.min_distance > 0  # inf: no obstacle within 1 m
         assert np.max(np.abs(rec.q_des - q_prev)) <= quick.ik.max_joint_step + 1e-9
         if np.array_equal(rec.q_des, q_prev):
             held = True  # no progress left: the previous target comes back
@@ -151,24 +151,37 @@ def test_record_fields(passage_run):
     assert r.wall_time > 0 and r.evaluations > 0 and r.solver_info > 0
 
 
-def test_polygon_edge_boxes_give_exact_outside_distances(paper):
-    """A polygon prism as one box per face: from outside, the distance is exact but near acute corners, where it is slightly less."""
-    from mmtrack.collision import box_signed_distance, edge_boxes
+def test_polygon_prism_boxes_distances(paper):
+    """A polygon prism as boxes (one per side face, thin slabs under the top): beside it the
+    distance is exact but near acute corners, where it is slightly less; from above it is exact
+    over the polygon and never too large near the edges; penetration through a face is seen."""
+    from mmtrack.collision import CAP_STRIP_WIDTH, EDGE_BOX_DEPTH, box_signed_distance, prism_boxes
     from mmtrack.geometry import signed_distance_polygon, signed_distance_prism
 
     rng = np.random.default_rng(0)
     for obs in (o for o in paper.obstacles if o.polygon is not None):
-        boxes = edge_boxes(obs.footprint, obs.height)
-        assert len(boxes) == len(obs.footprint)
+        boxes = prism_boxes(obs.footprint, obs.height)
+        assert len(boxes) > len(obs.footprint)
         c = obs.footprint.mean(axis=0)
-        p = np.column_stack([c + rng.uniform(-3, 3, (4000, 2)), rng.uniform(0.0, obs.height, 4000)])  # beside it
-        truth = signed_distance_prism(p, obs.footprint, obs.height)
-        d = np.min([box_signed_distance((p - X.translation()) @ X.rotation().matrix(),
-                                        0.5 * np.array([b.width(), b.depth(), b.height()])) for X, b in boxes], axis=0)
+
+        def distances(p):
+            return np.min([box_signed_distance((p - X.translation()) @ X.rotation().matrix(),
+                                               0.5 * np.array([b.width(), b.depth(), b.height()])) for X, b in boxes], axis=0)
+
+        # Beside it, below the top slabs' reach.
+        p = np.column_stack([c + rng.uniform(-3, 3, (4000, 2)), rng.uniform(0.0, obs.height - 0.2, 4000)])
+        truth, d = signed_distance_prism(p, obs.footprint, obs.height), distances(p)
         outside = truth > 0
         assert np.all(d[outside] <= truth[outside] + 1e-9)  # conservative
-        assert np.max(truth[outside] - d[outside]) < 0.04  # and tight
+        assert np.max(truth[outside] - d[outside]) < CAP_STRIP_WIDTH  # and tight (corner boxes, top slabs overhanging)
         assert np.mean(np.abs(truth[outside] - d[outside]) < 1e-9) > 0.5  # exact where no acute corner is nearest
         d_xy = signed_distance_polygon(p[:, :2], obs.footprint)
-        shallow = (d_xy <= 0) & (d_xy > -0.02) & (p[:, 2] > 0.05) & (p[:, 2] < obs.height - 0.05)
+        shallow = (d_xy <= 0) & (d_xy > -EDGE_BOX_DEPTH) & (p[:, 2] > 0.05)
         assert shallow.any() and np.all(d[shallow] <= 1e-9)  # penetration through a face is seen
+        # Above it.
+        p = np.column_stack([c + rng.uniform(-2, 2, (4000, 2)), obs.height + rng.uniform(0.01, 0.5, 4000)])
+        truth, d = signed_distance_prism(p, obs.footprint, obs.height), distances(p)
+        assert np.all(d <= truth + 1e-9)  # never too large
+        over = signed_distance_polygon(p[:, :2], obs.footprint) < -2 * CAP_STRIP_WIDTH
+        assert over.sum() > 100 and np.allclose(d[over], truth[over], atol=1e-9)  # exact over the polygon
+        assert np.max(truth - d) < 2 * CAP_STRIP_WIDTH  # and close near its edges
