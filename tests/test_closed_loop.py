@@ -63,7 +63,10 @@ def test_pipelined_ik_equals_sequential(quick, quick_plan):
     q0 = team.plant.GetDefaultPositions()[team.q_indices]
     with IKPipeline(quick, samples, q0, 6, workers=0) as a, IKPipeline(quick, samples, q0, 6, workers=1) as b:
         for k in range(6):
-            np.testing.assert_array_equal(a.get(k).q_des, b.get(k).q_des)
+            # The same solves; not always to the bit: SNOPT calls earlier in this process (other
+            # tests) change in-process results at 1e-15 (a fresh process repeats itself exactly:
+            # test_same_seed_same_run).
+            np.testing.assert_allclose(a.get(k).q_des, b.get(k).q_des, rtol=0, atol=1e-9)
         with pytest.raises(ValueError, match="in order"):
             a.get(2)
 
