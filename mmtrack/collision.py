@@ -298,7 +298,7 @@ class DistanceTerms:
     grad_self: np.ndarray
     min_obstacle: float  # m, over all robot-obstacle pairs, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
     min_self: float  # m, over all self pairs
-    n_pairs: int  # pairs within the cutoffs (those queried from Drake)
+    n_pairs: int  # pairs within the cutoffs (those in the sums)
 
 
 @dataclass
@@ -355,7 +355,9 @@ class _Distances:
 
     def screen(self, q: np.ndarray, obstacle_distance: float, self_distance: float) -> _Screen:
         """Exact signed distances of every pair in numpy at q (sphere-sphere, sphere-box), keeping
-        the obstacle pairs within `obstacle_distance` and the self pairs within `self_distance` (m)."""
+        the obstacle pairs within `obstacle_distance` and the self pairs within `self_distance` (m).
+        Obstacle boxes farther than both that and `OBSTACLE_REPORT_DISTANCE` from every sphere
+        (a bounding-box test) are not evaluated."""
         g = self.geometry
         self.plant.SetPositions(self.ctx, q)
         poses = self._poses.Eval(self.ctx)
