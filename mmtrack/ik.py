@@ -8,7 +8,7 @@ Decision vector x = [q_1 .. q_N, p_WO, rpy_WO]: every robot's q_i = [b_x, b_y, y
           + c_collision(q) + c_self(q)                                            (line_passage:ikcost, 3rd)
     s.t.    X_WO X_OGi P = X_WEi(q_i) X_GiE P  for 3 points P of each hand        (line_passage:rigidp, rigidr)
             ||b_i - b_j|| >= 2 r_base + self_d_safe                               (eq:selfcollision, bases)
-            b_ref - nu <= b_i <= b_ref + nu                                       (line_passage:blim)
+            b_ref - nu <= b_i <= b_ref + nu, holding the previous b_i             (line_passage:blim)
             joint limits
             |roll|, |pitch| <= object_tilt
     with the hand poses X_WEi = f(q_i) from the plant's kinematics                  (line_passage:fk)
@@ -369,13 +369,17 @@ class OnlineIK:
         rpy0 = [0.0, 0.0, self.yaw_o0 if yaw_o_ref is None else yaw_o_ref]
         self._origin = np.concatenate([self.q0(b_ref, yaw_ref), self._x_od, rpy0])
         lower, upper = self.lower.copy(), self.upper.copy()
-        # line_passage:blim, b_ref - nu <= b <= b_ref + nu, clipped to what one update can reach
-        # from the previous target: a team that fell behind its plan is led back to it over
-        # several updates instead of being asked for a jump it would refuse.
+        # line_passage:blim, b_ref - nu <= b <= b_ref + nu (the paper's soft use of the footprint
+        # plan), widened to hold the previous target's bases up to `base_hold` beyond it, and
+        # clipped to what one update can reach: a team behind its plan, or kept off it where the
+        # plan asks what the arms cannot do, is led back over several updates. A band without
+        # the previous bases made the warm start break the grasp, the fixed budget then ended
+        # off the grasp, and the next updates were refused in a row.
         b_prev = q_prev[self.b_cols]
         reach = p.max_joint_step
-        lower[self.b_cols] = np.clip(b_ref.ravel() - p.base_tolerance, b_prev - reach, b_prev + reach)
-        upper[self.b_cols] = np.clip(b_ref.ravel() + p.base_tolerance, b_prev - reach, b_prev + reach)
+        lo, hi = b_ref.ravel() - p.base_tolerance, b_ref.ravel() + p.base_tolerance
+        lower[self.b_cols] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - p.base_hold)), b_prev - reach, b_prev + reach)
+        upper[self.b_cols] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + p.base_hold)), b_prev - reach, b_prev + reach)
         self.bounds.evaluator().set_bounds(lower - self._origin, upper - self._origin)
 
         p_prev, rpy_prev = self.object_pose_of(q_prev)

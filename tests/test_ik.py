@@ -120,6 +120,28 @@ def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
         assert b.cost_collision == pytest.approx(a.cost_collision, rel=1e-6, abs=1e-9)
 
 
+def test_bases_off_their_band_are_held_not_forced(ik, quick, passage_run):
+    """A plan that jumps 0.4 m away from the bases (beyond the band nu = 0.25 m) while the object
+    target stays does not break the solves: the bases are held (within `base_hold` beyond the band)
+    and move towards the plan as far as the arms, holding the object at its target, allow."""
+    refs, records = passage_run
+    k = 3  # before the passage: free space
+    assert not records[k].collision_active
+    nu, hold = quick.ik.base_tolerance, quick.ik.base_hold
+    b_plan = refs.b[k] + [0.4, 0.0]
+    q = records[k - 1].q_des
+    gaps = []
+    for _ in range(6):
+        rec = ik.solve(refs.t[k], refs.p_WO[k], b_plan, refs.yaw[k], q)
+        assert rec.success, rec.reason
+        assert rec.object_error < 0.01 and rec.grasp_error_p < GRASP_TOLERANCE
+        b = rec.q_des[ik.b_cols].reshape(-1, 2)
+        gaps.append(float(np.max(np.abs(b - b_plan)) - nu))  # > 0: outside the band
+        q = rec.q_des
+    assert 0.0 < gaps[0] <= hold  # held outside the band, within the hold
+    assert all(np.diff(gaps) <= 1e-9) and gaps[-1] < gaps[0]  # and moving towards the plan
+
+
 def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
     """An unreachable target is flagged; the returned target is the best feasible iterate when
     it is nearer than the previous target, else the previous target itself; never a jump."""
