@@ -90,9 +90,9 @@ def test_ctrl_c_keeps_what_was_logged(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
         time.sleep(0.5)
-        if any(p.name.startswith(".run") for p in tmp_path.iterdir()):
-            break  # planning done, the simulation is running
-    time.sleep(3.0)
+        if any((p / "figures" / "footprints.png").exists() for p in tmp_path.glob(".run*")):
+            break  # planning and its figures done: the simulation is being set up
+    time.sleep(6.0)  # set-up (a few s on a loaded machine) and some simulated time
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-2000:]
