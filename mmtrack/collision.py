@@ -311,6 +311,8 @@ class _Screen:
     object_box: tuple[np.ndarray, np.ndarray]  # spheres vs the object box (a, d)
     min_obstacle: float  # m, over every obstacle pair, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
     min_self: float  # m, over every self pair
+    obstacle_p_B: np.ndarray  # (k, 3) each obstacle pair's sphere centre in its box's frame
+    object_p_O: np.ndarray  # (k, 3) each object-box pair's sphere centre in the object frame
 
     def gid_pairs(self, g: IKGeometry) -> list:
         """The same pairs as GeometryId pairs, in the same order."""
@@ -368,7 +370,8 @@ class _Distances:
         d_ss = cdist(c, c).ravel()[self._ss_flat] - self._ss_radii
         X_WO = X[self._object_slot]
         s = self._sb
-        d_sb = box_signed_distance((c[s] - X_WO[:, 3]) @ X_WO[:, :3], g.object_half_size) - g.radius[s]
+        p_O = (c[s] - X_WO[:, 3]) @ X_WO[:, :3]
+        d_sb = box_signed_distance(p_O, g.object_half_size) - g.radius[s]
         oa = g.obstacle_a
         co = c[oa]
         gap = np.maximum(np.maximum(self._obs_lo - co.max(axis=0), co.min(axis=0) - self._obs_hi), 0.0)
@@ -383,6 +386,8 @@ class _Distances:
             (s[ksb], d_sb[ksb]),
             float(d_obs.min()) if d_obs.size else math.inf,
             float(min(d_ss.min(initial=math.inf), d_sb.min(initial=math.inf))),
+            p_B[i, j],
+            p_O[ksb],
         )
 
     def _screen_for(self, q: np.ndarray, obstacles: bool, self_pairs: bool) -> _Screen:
@@ -410,13 +415,12 @@ class AnalyticDistances(_Distances):
         """The screened pairs at q and their unit normals n (k, 3) in W, from side B to side A (the sphere)."""
         g = self.geometry
         s = self._screen_for(q, obstacles, self_pairs)
-        c, X_WO = self._c, self._X[self._object_slot]
-        (i, m, _), (a, b, _), (k, _) = s.obstacle, s.spheres, s.object_box
-        p_B = np.einsum("kji,kj->ki", g.R_WB[m], c[i] - g.p_WB[m])
-        n_o = np.einsum("kij,kj->ki", g.R_WB[m], box_normal(p_B, g.half_size[m]))
+        c, R_WO = self._c, self._X[self._object_slot][:, :3]
+        (_, m, _), (a, b, _) = s.obstacle, s.spheres
+        n_o = np.einsum("kij,kj->ki", g.R_WB[m], box_normal(s.obstacle_p_B, g.half_size[m]))
         diff = c[a] - c[b]
         n_ss = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-12)[:, None]
-        n_sb = box_normal((c[k] - X_WO[:, 3]) @ X_WO[:, :3], g.object_half_size) @ X_WO[:, :3].T
+        n_sb = box_normal(s.object_p_O, g.object_half_size) @ R_WO.T
         return s, np.concatenate([n_o, n_ss, n_sb])
 
     def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool) -> DistanceTerms:

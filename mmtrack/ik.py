@@ -201,6 +201,7 @@ class OnlineIK:
         self._pair_i, self._pair_j = np.array(self.base_pairs, int).reshape(-1, 2).T
         self.base_clearance = 2 * base_sphere_radius(scenario) + p.self_d_safe  # m, between base centres
         self.b_cols = np.concatenate([[10 * i, 10 * i + 1] for i in range(self.n)])
+        self._reg = np.r_[: self.nr, self.nr + 3 : self.nx]  # the posture term's entries of x: robots and rpy_WO
 
         self._build_program()
         self._cache_x: np.ndarray | None = None
@@ -214,7 +215,7 @@ class OnlineIK:
     def _build_program(self) -> None:
         prog = self.prog = MathematicalProgram()
         self.x = x = prog.NewContinuousVariables(self.nx, "x")
-        self.reg_vars = np.concatenate([x[: self.nr], x[self.nr + 3 :]])
+        self.reg_vars = x[self._reg]
         n_reg = len(self.reg_vars)
         # SNOPT works on x - x_origin (see `solve`), so the posture reference is 0 there.
         w = self.params.posture_weight
@@ -462,8 +463,7 @@ class OnlineIK:
             err_p = max(err_p, float(np.linalg.norm(X_WE.translation() - X_WG.translation())))
             err_R = max(err_R, float(X_WE.rotation().inverse().multiply(X_WG.rotation()).ToAngleAxis().angle()))
             err_o = max(err_o, float(np.linalg.norm(X_WE.multiply(X_EO).translation() - self._x_od)))
-        reg = np.concatenate([x[: self.nr], x[self.nr + 3 :]])
-        c_posture = float(self.posture_cost.evaluator().Eval(reg - np.delete(self._origin, np.s_[self.nr : self.nr + 3]))[0])
+        c_posture = float(self.posture_cost.evaluator().Eval((x - self._origin)[self._reg])[0])
         terms = self.routes["analytic"].evaluate(q, e["dq_dx"], True, True)
         return IKRecord(
             t=float(t_k),
