@@ -119,6 +119,12 @@ def write_plan_files(plan: OfflinePlan, directory: Path) -> None:
     (directory / "plan_summary.json").write_text(json.dumps(plan.summary(), indent=2) + "\n")
 
 
+def check_output_dir(out_dir: Path, force: bool) -> None:
+    """FileExistsError if out_dir exists and not `force` (call it before spending planning time)."""
+    if Path(out_dir).exists() and not force:
+        raise FileExistsError(f"--out: {out_dir} exists; use --force to overwrite it")
+
+
 @contextmanager
 def atomic_output_dir(out_dir: Path, force: bool) -> Iterator[Path]:
     """A fresh temporary directory beside out_dir, renamed to out_dir when the block succeeds.
@@ -126,8 +132,7 @@ def atomic_output_dir(out_dir: Path, force: bool) -> Iterator[Path]:
     FileExistsError if out_dir exists and not `force`; with `force` the old one is replaced.
     """
     out_dir = Path(out_dir)
-    if out_dir.exists() and not force:
-        raise FileExistsError(f"--out: {out_dir} exists; use --force to overwrite it")
+    check_output_dir(out_dir, force)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -148,9 +153,7 @@ def atomic_output_dir(out_dir: Path, force: bool) -> Iterator[Path]:
 def run_plan(scenario: Scenario, out_dir: Path, force: bool, seed: int | None = None) -> dict:
     """Plan the object and the bases; write DIR/{object_trajectory.csv, maps2_samples.csv,
     base_trajectories.csv, plan_summary.json}."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not force:  # fail before the planning time is spent
-        raise FileExistsError(f"--out: {out_dir} exists; use --force to overwrite it")
+    check_output_dir(out_dir, force)
     plan = plan_offline(scenario, seed)
     with atomic_output_dir(out_dir, force) as tmp:
         write_plan_files(plan, tmp)

@@ -16,7 +16,7 @@ import numpy as np
 
 from mmtrack import analysis
 from mmtrack.closed_loop import simulate_closed_loop
-from mmtrack.plan import OfflinePlan, PlanSamples, atomic_output_dir, plan_offline, write_plan_files
+from mmtrack.plan import OfflinePlan, PlanSamples, atomic_output_dir, check_output_dir, plan_offline, write_plan_files
 from mmtrack.plotting import fig_footprints, fig_postprocessing
 from mmtrack.scenario import Scenario
 
@@ -106,9 +106,7 @@ def run_job(scenario: Scenario, out_dir: Path, force: bool = False, seed: int | 
             show_progress: bool = True) -> RunOutcome:
     """The main job: plan offline, simulate the closed loop, judge, and write DIR atomically:
     the plan's files, summary.json, log.csv, figures/ and recording.html (with Meshcat)."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not force:  # fail before any planning time is spent
-        raise FileExistsError(f"--out: {out_dir} exists; use --force to overwrite it")
+    check_output_dir(out_dir, force)
     plan = plan_offline(scenario, seed)
     meshcat = None
     if use_meshcat:
