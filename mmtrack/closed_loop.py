@@ -22,10 +22,10 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from mmtrack.plan import PlanSamples
+from mmtrack.scenario import Scenario
 
 # A recording keeps at most this many frames (10 per second on short runs): the HTML stays a few MB.
 MAX_RECORDING_FRAMES = 600
-from mmtrack.scenario import Scenario
 
 
 @dataclass
@@ -179,19 +179,17 @@ def simulate_closed_loop(scenario: Scenario, plan: PlanSamples, until: float | N
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from mmtrack.control import PdGravityController, connect_controller, team_pd_gains
-    from mmtrack.team import add_team
+    from mmtrack.control import add_controlled_team
 
     T = float(scenario.task.horizon if until is None else min(until, scenario.task.horizon))
     n_steps = int(np.floor(T * scenario.ik.rate_hz + 1e-9)) + 1
     builder = DiagramBuilder()
-    team = add_team(builder, scenario, collision="mesh", visual="coarse" if meshcat is not None else "none",
-                    pd_gains=team_pd_gains(scenario.controller, scenario.team.n_robots))
+    team, controller = add_controlled_team(
+        builder, scenario, collision="mesh", visual="coarse" if meshcat is not None else "none"
+    )
     q0 = team.plant.GetDefaultPositions()[team.q_indices]
     with IKPipeline(scenario, plan, q0, n_steps, workers=workers) as pipeline:
-        controller = builder.AddSystem(PdGravityController(team, scenario.controller))
         ik = builder.AddSystem(IKUpdate(pipeline, q0, scenario.ik.rate_hz))
-        connect_controller(builder, team, controller)
         builder.Connect(ik.get_output_port(), controller.get_input_port(1))
         logger = LogVectorOutput(team.plant.get_state_output_port(), builder, log_period)
         if meshcat is not None:

@@ -19,8 +19,8 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mmtrack.scenario import ControllerParams
-from mmtrack.team import Team
+from mmtrack.scenario import ControllerParams, Scenario
+from mmtrack.team import Team, add_team
 
 
 def gains(params: ControllerParams, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
@@ -112,16 +112,19 @@ class PdGravityController(LeafSystem):
         output.SetFromVector(u)
 
 
-def connect_controller(builder, team: Team, controller: PdGravityController) -> None:
-    """Wire plant state -> controller -> plant actuation (and desired states when implicit)."""
+def add_controlled_team(builder, scenario: Scenario, object_weight_feedforward: bool = False,
+                        **team_kw) -> tuple[Team, PdGravityController]:
+    """The team (`add_team(builder, scenario, **team_kw)`, with the plant's PD gains when the
+    controller is implicit) and its `PdGravityController`, wired plant state -> controller ->
+    actuation (and desired states). The caller connects q_des to the controller's input 1."""
+    params = scenario.controller
+    implicit = params.pd_implementation == "implicit"
+    team = add_team(builder, scenario, pd_gains=gains(params, scenario.team.n_robots) if implicit else None, **team_kw)
+    controller = builder.AddSystem(PdGravityController(team, params, object_weight_feedforward))
     plant = team.plant
     builder.Connect(plant.get_state_output_port(), controller.get_input_port(0))
     builder.Connect(controller.get_output_port(0), plant.get_actuation_input_port())
-    if controller.implicit:
+    if implicit:
         for r in team.robots:
             builder.Connect(controller.GetOutputPort(f"desired_state_{r.index}"), plant.get_desired_state_input_port(r.model))
-
-
-def team_pd_gains(params: ControllerParams, n_robots: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """The `pd_gains` argument of `add_team` for these controller parameters (None when explicit)."""
-    return gains(params, n_robots) if params.pd_implementation == "implicit" else None
+    return team, controller

@@ -39,7 +39,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from mmtrack.control import PdGravityController, connect_controller, team_pd_gains, gains, pd_gravity_torques
+from mmtrack.control import add_controlled_team, gains, pd_gravity_torques
 from mmtrack.panda import ARM_JOINTS, Q_READY, add_panda
 from mmtrack.scenario import ControllerParams, Scenario
 from mmtrack.team import Team, add_mobile_base, add_team
@@ -707,16 +707,13 @@ def simulate_team(
     keeps the grasp consistent and moves the object by d(t)."""
     scenario = scenario if params is None else dataclasses.replace(scenario, controller=params)
     builder = DiagramBuilder()
-    team = add_team(builder, scenario, collision="none", visual="none",
-                    pd_gains=team_pd_gains(scenario.controller, scenario.team.n_robots))
+    team, controller = add_controlled_team(builder, scenario, object_weight_feedforward, collision="none", visual="none")
     plant = team.plant
-    controller = builder.AddSystem(PdGravityController(team, scenario.controller, object_weight_feedforward))
     q0 = plant.GetDefaultPositions()[team.q_indices]
     shift = np.zeros(len(q0))
     shift[0::10] = amplitude  # base_x of every robot, paper order
     ref = smooth_reference(q0, shift, period)
     source = builder.AddSystem(HeldReference(ref, len(q0), update_rate_hz))
-    connect_controller(builder, team, controller)
     builder.Connect(source.get_output_port(), controller.get_input_port(1))
     diagram = builder.Build()
     sim = _simulator(diagram, plant.time_step(), 1e-6)

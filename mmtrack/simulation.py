@@ -9,10 +9,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from mmtrack.control import PdGravityController, connect_controller, team_pd_gains
+from mmtrack.control import PdGravityController, add_controlled_team
 from mmtrack.panda import Collision, Visual
 from mmtrack.scenario import Scenario
-from mmtrack.team import Team, add_team
+from mmtrack.team import Team
 
 
 @dataclass
@@ -34,14 +34,11 @@ def build_hold_diagram(
 ) -> HoldDiagram:
     """Plant + controller with q_des held at the consistent initial configuration."""
     builder = DiagramBuilder()
-    team = add_team(builder, scenario, collision=collision, visual=visual,
-                    pd_gains=team_pd_gains(scenario.controller, scenario.team.n_robots))
-    controller = builder.AddSystem(
-        PdGravityController(team, scenario.controller, object_weight_feedforward=object_weight_feedforward)
+    team, controller = add_controlled_team(
+        builder, scenario, object_weight_feedforward, collision=collision, visual=visual
     )
     q0 = team.plant.GetDefaultPositions()[team.q_indices]
     source = builder.AddSystem(ConstantVectorSource(q0))
-    connect_controller(builder, team, controller)
     builder.Connect(source.get_output_port(), controller.get_input_port(1))
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
