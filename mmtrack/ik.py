@@ -38,12 +38,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
@@ -59,7 +59,7 @@ from mmtrack.collision import (
 )
 from mmtrack.plan import PlanSamples
 from mmtrack.scenario import Scenario
-from mmtrack.team import Team, X_WO_start, add_team
+from mmtrack.team import Team, add_team
 
 GRASP_LEVER = 0.2  # m, spacing of the three grasp points
 GRASP_PROJECTION_STEPS = 3
