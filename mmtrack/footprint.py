@@ -56,11 +56,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram, SnoptSolver
 from pydrake.trajectories import PiecewisePolynomial
 from scipy.optimize import minimize
 
+from mmtrack.evaluators import drake_evaluator
 from mmtrack.formation import nominal_base_positions, pair_distances
 from mmtrack.geometry import polygon_area, signed_distance_polygon
 from mmtrack.scenario import FootprintParams, Scenario, ScenarioError
@@ -442,18 +442,6 @@ def _diagnose(pr: _Problem, b: np.ndarray, th: np.ndarray | None, status: str) -
 # --------------------------------------------------------------------------- Drake program
 
 
-def _autodiff(fun):
-    """Wrap fun(z) -> (y, dy/dz) of a numpy vector as a Drake evaluator (float or AutoDiffXd arrays)."""
-
-    def evaluate(z):
-        if z.dtype == object:
-            y, J = fun(ExtractValue(z).ravel())
-            return InitializeAutoDiff(y, J @ ExtractGradient(z)).ravel()
-        return fun(z)[0]
-
-    return evaluate
-
-
 def _step_rows(pr: _Problem, k: int, ses: list[SuperEllipse]):
     """Nonlinear rows of step k over b[k] (2N,): obstacles, base distances, object height, centroid."""
     N, P, prm = pr.N, len(pr.alpha), pr.params
@@ -488,7 +476,7 @@ def _step_rows(pr: _Problem, k: int, ses: list[SuperEllipse]):
 
     lb = np.concatenate([np.zeros(N * len(ses)), np.full(P, prm.min_base_distance**2), [-prm.height_tolerance], [-np.inf] * z_rows])
     ub = np.concatenate([np.full(N * len(ses), np.inf), np.full(P, np.inf), [prm.height_tolerance], [1.0] * z_rows])
-    return _autodiff(fun), lb, ub
+    return drake_evaluator(fun), lb, ub
 
 
 def _pair_cost(pr: _Problem):
@@ -503,8 +491,7 @@ def _pair_cost(pr: _Problem):
         g[np.arange(P), pr.pairs[:, 1]] = -4 * w * e[:, None] * dv
         return np.array([w * e @ e]), g.sum(axis=0).reshape(1, 2 * N)
 
-    evaluate = _autodiff(fun)
-    return lambda z: evaluate(z)[0]
+    return drake_evaluator(fun, scalar=True)
 
 
 def _unicycle_rows(N: int):
@@ -524,7 +511,7 @@ def _unicycle_rows(N: int):
         J[i, 4 * N + i], J[i, 5 * N + i] = de, de
         return e, J
 
-    return _autodiff(fun)
+    return drake_evaluator(fun)
 
 
 def _near(pr: _Problem, k: int) -> list[int]:

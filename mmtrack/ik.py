@@ -42,7 +42,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
@@ -57,6 +56,7 @@ from mmtrack.collision import (
     base_sphere_radius,
     prepare_ik_geometry,
 )
+from mmtrack.evaluators import drake_evaluator
 from mmtrack.plan import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.team import Team, add_team
@@ -220,12 +220,12 @@ class OnlineIK:
         # SNOPT works on x - x_origin (see `solve`), so the posture reference is 0 there.
         w = self.params.posture_weight
         self.posture_cost = prog.AddQuadraticCost(2 * w * np.eye(n_reg), np.zeros(n_reg), 0.0, self.reg_vars, is_convex=True)
-        prog.AddCost(self._cost, x)
+        prog.AddCost(drake_evaluator(self._cost, scalar=True), x)
         # Rows: the grasp points (= 0), then the base pairs' ||b_i - b_j||^2 - (2 r + margin)^2 (>= 0).
         n_pairs = len(self.base_pairs)
         lb = np.concatenate([np.zeros(9 * self.n), np.zeros(n_pairs)])
         ub = np.concatenate([np.zeros(9 * self.n), np.full(n_pairs, np.inf)])
-        prog.AddConstraint(self._constraints, lb, ub, x)
+        prog.AddConstraint(drake_evaluator(self._constraints), lb, ub, x)
         self.bounds = prog.AddBoundingBoxConstraint(self.lower, self.upper, x)
         self.solver = SnoptSolver()
         self._options = {}
@@ -302,20 +302,19 @@ class OnlineIK:
         J_base[rows, 10 * self._pair_j[:, None] + [0, 1]] = -2 * diff
         return dict(q=q, dq_dx=dq_dx.copy(), res=res, J_res=J_res, base=base, J_base=J_base, c_obj=c_obj, g_obj=g_obj)
 
-    def _cost(self, x):
-        v, dv = _split(x)
+    def _cost(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The object and collision costs (1,) and their gradient (1, nx) at SNOPT's v = x - x_origin."""
         e = self._evaluate(v + self._origin)
         c, g = e["c_obj"], e["g_obj"].copy()
         if e["terms"] is not None:
             c += e["terms"].cost_obstacle + e["terms"].cost_self
             g += e["terms"].grad_obstacle + e["terms"].grad_self
-        return c if dv is None else AutoDiffXd(c, g @ dv)
+        return np.array([c]), g[None]
 
-    def _constraints(self, x):
-        v, dv = _split(x)
+    def _constraints(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The grasp and base-pair rows and their Jacobian at SNOPT's v = x - x_origin."""
         e = self._evaluate(v + self._origin)
-        g, J = np.concatenate([e["res"], e["base"]]), np.vstack([e["J_res"], e["J_base"]])
-        return g if dv is None else InitializeAutoDiff(g, J @ dv).ravel()
+        return np.concatenate([e["res"], e["base"]]), np.vstack([e["J_res"], e["J_base"]])
 
     # ------------------------------------------------------------------ API
     def object_pose_of(self, q_robots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -513,13 +512,6 @@ def _skew(v: np.ndarray) -> np.ndarray:
     S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
     S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
     return S
-
-
-def _split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """Values and gradient (or None for doubles) of an evaluator's input."""
-    if x.dtype == object:
-        return ExtractValue(x).ravel(), ExtractGradient(x)
-    return np.asarray(x, float), None
 
 
 # ----------------------------------------------------------------- references
