@@ -48,7 +48,7 @@ class PdGravityController(LeafSystem):
     vector. With `pd_implementation: implicit` (ControllerParams) the K_p, K_v terms are the
     plant's own joint-actuator PD controllers (build the team with `pd_gains=gains(...)`):
     `actuation` then carries only g(q), and one output `desired_state_i` per robot gives
-    [q_des_i; 0] in that model's actuator order. `connect_controller` wires either form.
+    [q_des_i; 0] in that model's actuator order. `add_controlled_team` builds and wires either form.
     With `object_weight_feedforward`, each hand also pushes up with 1/N of the object's
     weight (tau += J_i^T f_i), which removes the static sag the paper's law leaves.
     """
