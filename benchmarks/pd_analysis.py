@@ -11,6 +11,7 @@ import time
 import pandas as pd
 
 from mmtrack import lyapunov as ly
+from mmtrack.arm import make_arm, paper_law
 from mmtrack.notebook import scenario_path
 from mmtrack.scenario import load_scenario
 
@@ -30,8 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     cols = ["model_violation", "skew", "fd_violation", "fd_error", "dissipation_ratio", "rate", "rate_linear", "e_final"]
     for mobile in (False, True):
         for time_step, sample_dt, duration in ((0.0, 1e-4, 0.1), (0.0, 1e-3, 3.0), (1e-3, 1e-3, 3.0)):
-            arm = ly.make_arm(sc, mobile=mobile, time_step=time_step)
-            df = ly.lyapunov_study(arm, ly.paper_law(arm), args.runs, duration, sample_dt)
+            arm = make_arm(sc, mobile=mobile, time_step=time_step)
+            df = ly.lyapunov_study(arm, paper_law(arm), args.runs, duration, sample_dt)
             label = f"{'mobile' if mobile else 'fixed'} base, time_step {time_step:g}, samples {sample_dt:g} s, {duration:g} s"
             print(f"-- {label}: max over {args.runs} runs (rate: min, median)")
             summary = df[cols].max().drop("rate")
@@ -40,15 +41,15 @@ def main(argv: list[str] | None = None) -> int:
             summary["dissipation_ratio_min"] = df.dissipation_ratio.min()
             print(summary.to_string())
 
-    arm = ly.make_arm(sc, time_step=1e-3)
-    law = ly.paper_law(arm)
+    arm = make_arm(sc, time_step=1e-3)
+    law = paper_law(arm)
     print("\n== ISS sweep, fixed base, discrete 1 ms plant: ultimate max ||e||_2 (rad) over [1, 2] s")
     print(ly.iss_sweep(arm, law, [0.5, 1, 2, 4, 8, 11]).to_string(index=False))
 
     print("\n== Multi-rate, fixed base (reference 0.3 rad per joint, period 2 s), discrete 1 ms plant")
     print(ly.multirate_study(arm, [1, 2, 5, 10, 20, 50, None], [0.25, 0.5, 1.0, 2.0]).to_string(index=False))
     print("\n== Multi-rate, same, continuous plant")
-    arm_c = ly.make_arm(sc, time_step=0.0)
+    arm_c = make_arm(sc, time_step=0.0)
     print(ly.multirate_study(arm_c, [2, 10, 50, None], [1.0, 2.0, 4.0]).to_string(index=False))
 
     print("\n== Team (3 arms on one object, bushing grasp): formation moves 0.4 m along x in 2 s")

@@ -68,4 +68,8 @@ smoothing: {dt: 0.1, sigma: 10.0}
 footprint: {n_steps: 250}
 ik: {rate_hz: 10, max_iterations: 10}
 controller: {}
-simulation: {time_step: 0.001}
+# The Drake simulation in Drake's own config types (field names as in Drake's MultibodyPlantConfig,
+# SimulatorConfig and VisualizationConfig; defaults in mmtrack/scenario.py).
+simulation:
+  plant: {time_step: 0.001, discrete_contact_approximation: sap}
+  visualization: {publish_period: 0.1}

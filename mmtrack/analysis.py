@@ -7,6 +7,7 @@ different robots, links and the object except at the grasping hands, bases with 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -14,15 +15,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.patches import Circle, Polygon
-from pydrake.systems.framework import DiagramBuilder
-
 from mmtrack import stl
 from mmtrack.closed_loop import ClosedLoopResult
 from mmtrack.plan import PlanSamples
 from mmtrack.plotting import plot_world
 from mmtrack.scenario import Scenario
 from mmtrack.stl_parser import task_formula
-from mmtrack.team import Team, add_team, nearest_pairs
+from mmtrack.station import Station
+from mmtrack.team import Team, nearest_pairs
 
 DISTANCE_HORIZON = 1.0  # m: pairs farther apart than this are reported as ">= 1 m"
 
@@ -49,13 +49,12 @@ class DistanceSeries:
     self_pair: list[str]
 
 
-def distance_series(scenario: Scenario, t: np.ndarray, q: np.ndarray) -> DistanceSeries:
+def distance_series(station: Station, t: np.ndarray, q: np.ndarray) -> DistanceSeries:
     """Distances of all robot and object geometry to the obstacles and of forbidden self pairs,
-    at positions q (T, nq), with the full collision geometry (`mmtrack.team.nearest_pairs`)."""
-    builder = DiagramBuilder()
-    team = add_team(builder, scenario, collision="mesh", visual="none")
-    context = builder.Build().CreateDefaultContext()
-    pc = team.plant.GetMyContextFromRoot(context)
+    at positions q (T, nq) of the station's plant, with its collision geometry (the full meshes'
+    convex hulls in a default station; `mmtrack.team.nearest_pairs`)."""
+    team = station.team
+    pc = station.GetMutableSubsystemContext(station.plant, station.CreateDefaultContext())
     pairs = []
     for qk in q:
         team.plant.SetPositions(pc, qk)
@@ -86,10 +85,44 @@ def grasp_stretch(team: Team, q: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class RunReport:
-    """The judged run: summary numbers and a 10 Hz time-series log."""
+class Execution:
+    """The judged closed-loop run: what summary.json reports after the plan's keys (same names).
 
-    summary: dict
+    Lengths m, times s, robustness in the predicates' units; distances from the full collision
+    geometry, capped at DISTANCE_HORIZON; `*_pair` names the nearest pair ("" when none is near).
+    """
+
+    n_robots: int
+    sim_time_s: float
+    wall_time_s: float
+    real_time_factor: float | None
+    interrupted: bool
+    stl_robustness_executed: float | None  # None when not computable (`stl_note` says why)
+    stl_conjuncts_executed: dict[str, float]
+    stl_note: str | None
+    min_obstacle_distance_m: float
+    min_obstacle_pair: str
+    min_self_distance_m: float
+    min_self_pair: str
+    object_position_error_max_m: float
+    object_position_error_rms_m: float
+    base_tracking_error_max_m: float
+    grasp_stretch_max_m: float
+    ik_solves: int
+    ik_failures: int  # flagged updates (IKRecord.success False)
+    ik_solve_ms_p50: float | None
+    ik_solve_ms_p99: float | None
+    ik_wait_s: float  # time the simulation waited for the IK
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class RunReport:
+    """The judged run: its figures and a 10 Hz time-series log."""
+
+    execution: Execution
     log: pd.DataFrame
     distances: DistanceSeries
 
@@ -109,7 +142,7 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     b = base_positions(team, x[idx])
     base_err = np.linalg.norm(b - b_des, axis=2)
     stretch = grasp_stretch(team, qs)
-    dist = distance_series(scenario, ts, qs)
+    dist = distance_series(result.station, ts, qs)
 
     phi = task_formula(scenario)
     executed_rho, executed_parts, rho_note = None, [], ""
@@ -119,31 +152,31 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     except stl.STLError as e:
         rho_note = str(e)
     ik = [s for s in result.ik_steps if s.k > 0]
-    solve_ms = 1000.0 * np.array([s.record["wall_time"] for s in ik], float)
-    ik_failures = int(sum(not s.record["success"] for s in ik))
-    summary = {
-        "n_robots": team.n,
-        "sim_time_s": round(result.sim_time_s, 4),
-        "wall_time_s": round(result.wall_time_s, 3),
-        "real_time_factor": round(result.sim_time_s / result.wall_time_s, 3) if result.wall_time_s > 0 else None,
-        "interrupted": result.interrupted,
-        "stl_robustness_executed": executed_rho,
-        "stl_conjuncts_executed": {text: rho for text, rho in executed_parts},
-        "stl_note": rho_note or None,
-        "min_obstacle_distance_m": float(dist.obstacle.min()),
-        "min_obstacle_pair": dist.obstacle_pair[int(dist.obstacle.argmin())],
-        "min_self_distance_m": float(dist.self_pairs.min()),
-        "min_self_pair": dist.self_pair[int(dist.self_pairs.argmin())],
-        "object_position_error_max_m": float(obj_err.max()),
-        "object_position_error_rms_m": float(np.sqrt(np.mean(obj_err**2))),
-        "base_tracking_error_max_m": float(base_err.max()),
-        "grasp_stretch_max_m": float(stretch.max()),
-        "ik_solves": len(ik),
-        "ik_failures": ik_failures,
-        "ik_solve_ms_p50": float(np.nanpercentile(solve_ms, 50)) if len(ik) else None,
-        "ik_solve_ms_p99": float(np.nanpercentile(solve_ms, 99)) if len(ik) else None,
-        "ik_wait_s": round(result.ik_wait_s, 3),
-    }
+    solve_ms = 1000.0 * np.array([s.record.wall_time for s in ik], float)
+    ik_failures = int(sum(not s.record.success for s in ik))
+    execution = Execution(
+        n_robots=team.n,
+        sim_time_s=round(result.sim_time_s, 4),
+        wall_time_s=round(result.wall_time_s, 3),
+        real_time_factor=round(result.sim_time_s / result.wall_time_s, 3) if result.wall_time_s > 0 else None,
+        interrupted=result.interrupted,
+        stl_robustness_executed=executed_rho,
+        stl_conjuncts_executed={text: rho for text, rho in executed_parts},
+        stl_note=rho_note or None,
+        min_obstacle_distance_m=float(dist.obstacle.min()),
+        min_obstacle_pair=dist.obstacle_pair[int(dist.obstacle.argmin())],
+        min_self_distance_m=float(dist.self_pairs.min()),
+        min_self_pair=dist.self_pair[int(dist.self_pairs.argmin())],
+        object_position_error_max_m=float(obj_err.max()),
+        object_position_error_rms_m=float(np.sqrt(np.mean(obj_err**2))),
+        base_tracking_error_max_m=float(base_err.max()),
+        grasp_stretch_max_m=float(stretch.max()),
+        ik_solves=len(ik),
+        ik_failures=ik_failures,
+        ik_solve_ms_p50=float(np.nanpercentile(solve_ms, 50)) if len(ik) else None,
+        ik_solve_ms_p99=float(np.nanpercentile(solve_ms, 99)) if len(ik) else None,
+        ik_wait_s=round(result.ik_wait_s, 3),
+    )
     log = pd.DataFrame({"t": ts})
     for j, c in enumerate("xyz"):
         log[f"object_{c}"] = p_WO[idx, j]
@@ -158,26 +191,26 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     log["min_self_distance_m"] = dist.self_pairs
     ik_t = np.array([s.t for s in result.ik_steps])
     for key in ("cost_collision", "wall_time", "success"):
-        vals = np.array([float(s.record.get(key, np.nan)) for s in result.ik_steps])
+        vals = np.array([np.nan if s.record is None else float(getattr(s.record, key)) for s in result.ik_steps])
         log[f"ik_{key}"] = vals[np.clip(np.searchsorted(ik_t, ts, side="right") - 1, 0, len(ik_t) - 1)]
-    return RunReport(summary, log, dist)
+    return RunReport(execution, log, dist)
 
 
-def is_success(summary: dict) -> tuple[bool, list[str]]:
+def is_success(e: Execution) -> tuple[bool, list[str]]:
     """Did the run satisfy the task with no collision? (and, if not, why)."""
     why = []
-    if summary.get("interrupted"):
+    if e.interrupted:
         why.append("the run was interrupted")
-    rho = summary.get("stl_robustness_executed")
+    rho = e.stl_robustness_executed
     if rho is None:
-        why.append(f"executed robustness not computable: {summary.get('stl_note')}")
+        why.append(f"executed robustness not computable: {e.stl_note}")
     elif rho <= 0:
-        failing = [t for t, r in summary["stl_conjuncts_executed"].items() if r <= 0]
+        failing = [t for t, r in e.stl_conjuncts_executed.items() if r <= 0]
         why.append(f"the task is violated (robustness {rho:.3g}): " + "; ".join(failing))
-    if summary["min_obstacle_distance_m"] <= 0:
-        why.append(f"collision with an obstacle: {summary['min_obstacle_pair']} ({summary['min_obstacle_distance_m']:.3f} m)")
-    if summary["min_self_distance_m"] <= 0:
-        why.append(f"self collision: {summary['min_self_pair']} ({summary['min_self_distance_m']:.3f} m)")
+    if e.min_obstacle_distance_m <= 0:
+        why.append(f"collision with an obstacle: {e.min_obstacle_pair} ({e.min_obstacle_distance_m:.3f} m)")
+    if e.min_self_distance_m <= 0:
+        why.append(f"self collision: {e.min_self_pair} ({e.min_self_distance_m:.3f} m)")
     return not why, why
 
 

@@ -6,7 +6,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.scenario import Scenario, ScenarioError
 from mmtrack.stl_parser import check_task
-from mmtrack.team import add_team, base_distances, nearest_pairs
+from mmtrack.team import add_team, base_distances, initial_configuration, nearest_pairs
 
 
 def check_scenario(scenario: Scenario) -> list[str]:
@@ -16,7 +16,7 @@ def check_scenario(scenario: Scenario) -> list[str]:
     s = scenario
     task_lines = check_task(s)
     builder = DiagramBuilder()
-    team = add_team(builder, s, collision="mesh", visual="none")  # raises for unreachable grasps
+    team = add_team(builder, s, initial_configuration(s))  # raises for unreachable grasps
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = team.plant.GetMyContextFromRoot(context)

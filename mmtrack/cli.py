@@ -59,15 +59,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           use_meshcat=not args.no_meshcat, workers=args.workers, show_progress=not args.quiet)
     except (FileExistsError, Maps2Error, SmoothingError) as e:
         raise UserError(str(e)) from None
-    s = outcome.summary
-    verdict = "success" if s["success"] else "FAILED: " + "; ".join(s["failure_reasons"])
-    rho = s["stl_robustness_executed"]
+    s, e = outcome.summary, outcome.summary.execution
+    verdict = "success" if s.success else "FAILED: " + "; ".join(s.failure_reasons)
+    rho = e.stl_robustness_executed
     print(
         f"{args.out}: {verdict}\n"
         f"  executed robustness {rho if rho is None else round(rho, 4)}, min obstacle distance "
-        f"{s['min_obstacle_distance_m']:.3f} m, min self distance {s['min_self_distance_m']:.3f} m, "
-        f"object error max {100 * s['object_position_error_max_m']:.1f} cm, "
-        f"RTF {s['real_time_factor']}, IK p99 {s['ik_solve_ms_p99']:.0f} ms"
+        f"{e.min_obstacle_distance_m:.3f} m, min self distance {e.min_self_distance_m:.3f} m, "
+        f"object error max {100 * e.object_position_error_max_m:.1f} cm, "
+        f"RTF {e.real_time_factor}, IK p99 {e.ik_solve_ms_p99:.0f} ms"
     )
     return outcome.exit_code
 

@@ -11,18 +11,22 @@ The object moves only because the arms push it through the grasp: nothing is kin
 """
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing as mp
 import queue
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
 
+from mmtrack.ik import IKRecord, OnlineIK
 from mmtrack.plan import PlanSamples
 from mmtrack.scenario import Scenario
+from mmtrack.station import Station, make_station
+from mmtrack.team import Team, initial_configuration
 
 # A recording keeps at most this many frames (10 per second on short runs): the HTML stays a few MB.
 MAX_RECORDING_FRAMES = 600
@@ -30,35 +34,25 @@ MAX_RECORDING_FRAMES = 600
 
 @dataclass
 class IKStep:
-    """One IK update: its time, the held target q_des (10 N, robot-major paper order) and its record."""
+    """One IK update: its time, the held target q_des (10 N, robot-major paper order) and the
+    solve's record (None for k = 0, the initial configuration)."""
 
     k: int
     t: float
     q_des: np.ndarray
-    record: dict = field(default_factory=dict)
+    record: IKRecord | None = None
 
 
 def ik_steps(scenario: Scenario, plan: PlanSamples, q0: np.ndarray, n_steps: int) -> Iterator[IKStep]:
     """The IK updates k = 1..n_steps-1 in order, each warm-started from the previous solution."""
-    from mmtrack.ik import OnlineIK
-
-    solver = OnlineIK(scenario)
+    solver = OnlineIK(scenario, q0)
     q_prev = np.asarray(q0, float)
     for k in range(1, n_steps):
         t_k = k / scenario.ik.rate_hz
         x_od, b_ref, yaw_ref = plan.at(t_k)
         rec = solver.solve(t_k, x_od, b_ref, yaw_ref, q_prev)
         q_prev = np.asarray(rec.q_des, float)
-        yield IKStep(k, t_k, q_prev, record_dict(rec))
-
-
-def record_dict(rec) -> dict:
-    """An IK record as plain data (arrays as lists, without q_des), for logs and JSON."""
-    return {
-        k: (v.tolist() if isinstance(v, np.ndarray) else v)
-        for k, v in dataclasses.asdict(rec).items()
-        if k != "q_des"
-    }
+        yield IKStep(k, t_k, q_prev, rec)
 
 
 def _worker(scenario: Scenario, plan: PlanSamples, q0: np.ndarray, n_steps: int, results) -> None:
@@ -95,7 +89,7 @@ class IKPipeline:
     def get(self, k: int) -> IKStep:
         """The update for step k (blocking until it is solved). Steps must be asked for in order."""
         if k == 0:
-            return IKStep(0, 0.0, self._q0.copy(), {"success": True, "reason": "initial configuration"})
+            return IKStep(0, 0.0, self._q0.copy())
         if k != self._next:
             raise ValueError(f"IK steps must be taken in order: expected {self._next}, got {k}")
         self._next += 1
@@ -136,7 +130,7 @@ class IKUpdate(LeafSystem):
         self.wait_s = 0.0
         state = self.DeclareDiscreteState(BasicVector(np.asarray(q0, float)))
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 1.0 / rate_hz, self._update)
-        self.DeclareStateOutputPort("q_des", state)
+        self.q_des_port = self.DeclareStateOutputPort("q_des", state)
         self._rate = rate_hz
 
     def _update(self, context, discrete_state) -> None:
@@ -152,7 +146,7 @@ class IKUpdate(LeafSystem):
 class ClosedLoopResult:
     """What a closed-loop simulation logged: plant states at `t` and every IK update."""
 
-    team: object  # the simulated Team
+    station: Station  # the simulated world
     t: np.ndarray  # (T,) s
     x: np.ndarray  # (T, nq + nv) plant states
     ik_steps: list[IKStep]
@@ -161,42 +155,35 @@ class ClosedLoopResult:
     interrupted: bool
 
     @property
+    def team(self) -> Team:
+        return self.station.team
+
+    @property
     def sim_time_s(self) -> float:
         return float(self.t[-1]) if len(self.t) else 0.0
 
 
 def simulate_closed_loop(scenario: Scenario, plan: PlanSamples, until: float | None = None,
                          meshcat=None, workers: int = 1, progress=None,
-                         log_period: float = 0.02) -> ClosedLoopResult:
-    """Build the multi-rate diagram, plant (1 ms) <- eq_passage:control <- IK (every 1/rate s,
-    held), and run it from the consistent initial configuration up to `until` s (default: the
-    task horizon). Ctrl-C stops it cleanly and returns what was logged (`interrupted`).
+                         log_period: float = 0.02, q0: np.ndarray | None = None) -> ClosedLoopResult:
+    """Build the multi-rate diagram, the station (plant <- eq_passage:control) <- IK (every
+    1/rate s, held), and run it from the consistent initial configuration `q0` (default
+    `team.initial_configuration(scenario)`) up to `until` s (default: the task horizon).
+    Ctrl-C stops it cleanly and returns what was logged (`interrupted`).
 
     `progress(t_sim, wall_s, last_ik_step)` is called every simulated 0.1 s.
     """
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
-
-    from mmtrack.control import add_controlled_team
-
     T = float(scenario.task.horizon if until is None else min(until, scenario.task.horizon))
     n_steps = int(np.floor(T * scenario.ik.rate_hz + 1e-9)) + 1
+    q0 = initial_configuration(scenario) if q0 is None else np.asarray(q0, float)
     builder = DiagramBuilder()
-    team, controller = add_controlled_team(
-        builder, scenario, collision="mesh", visual="coarse" if meshcat is not None else "none"
-    )
-    q0 = team.plant.GetDefaultPositions()[team.q_indices]
+    station = builder.AddSystem(make_station(scenario, q0, meshcat=meshcat))
     with IKPipeline(scenario, plan, q0, n_steps, workers=workers) as pipeline:
         ik = builder.AddSystem(IKUpdate(pipeline, q0, scenario.ik.rate_hz))
-        builder.Connect(ik.get_output_port(), controller.get_input_port(1))
-        logger = LogVectorOutput(team.plant.get_state_output_port(), builder, log_period)
-        if meshcat is not None:
-            MeshcatVisualizer.AddToBuilder(
-                builder, team.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=0.1)
-            )
+        builder.Connect(ik.q_des_port, station.GetInputPort("q_des"))
+        logger = LogVectorOutput(station.GetOutputPort("state"), builder, log_period)
         sim = Simulator(builder.Build())
+        ApplySimulatorConfig(scenario.simulation.simulator, sim)
         if meshcat is not None:
             meshcat.StartRecording(frames_per_second=min(10.0, MAX_RECORDING_FRAMES / T))
         sim.Initialize()
@@ -214,5 +201,5 @@ def simulate_closed_loop(scenario: Scenario, plan: PlanSamples, until: float | N
             meshcat.StopRecording()
             meshcat.PublishRecording()
         log = logger.FindLog(sim.get_context())
-        return ClosedLoopResult(team, log.sample_times().copy(), log.data().T.copy(), list(ik.steps),
+        return ClosedLoopResult(station, log.sample_times().copy(), log.data().T.copy(), list(ik.steps),
                                 wall, ik.wait_s, interrupted)

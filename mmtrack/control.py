@@ -6,21 +6,32 @@ for every robot's base (x, y, yaw) and arm joints. q_des is an input held consta
 IK updates by whatever feeds it (a zero-order hold in the closed loop). g(q) is the
 gravity term of M(q) qddot + C qdot + g(q) = tau, i.e. minus Drake's gravity generalised
 forces, evaluated on the robots' own bodies only (the paper's law knows nothing of the
-object's weight: see `object_weight_feedforward`).
+object's weight: see `ControllerParams.object_weight_feedforward`).
 
 Implementation: by default (`pd_implementation: implicit`) the PD terms run inside the plant as
 its joint-actuator PD controllers, which the discrete SAP solver integrates implicitly; the law
 is the same, but a 1 ms step stays stable with stiff gains where the explicit form (the whole
 law computed here and held over the step) is not. `explicit` keeps the textbook form.
+
+The law is also a plain function (`ControlLaw`, `PdGravityLaw`) for the analysis of
+`mmtrack.lyapunov`, which swaps in other laws.
 """
 from __future__ import annotations
 
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mmtrack.scenario import ControllerParams, Scenario
-from mmtrack.team import Team, add_team
+from mmtrack.scenario import ControllerParams
+
+if TYPE_CHECKING:
+    from mmtrack.team import Team
 
 
 def gains(params: ControllerParams, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
@@ -30,14 +41,55 @@ def gains(params: ControllerParams, n_robots: int) -> tuple[np.ndarray, np.ndarr
     return np.tile(kp, n_robots), np.tile(kv, n_robots)
 
 
+def scaled_params(params: ControllerParams, kp_scale: float = 1.0, kv_scale: float | None = None) -> ControllerParams:
+    """Gains scaled: K_p by kp_scale, K_v by kv_scale (default sqrt(kp_scale): same damping ratio)."""
+    kv_scale = math.sqrt(kp_scale) if kv_scale is None else kv_scale
+    return dataclasses.replace(
+        params,
+        kp_base=tuple(kp_scale * np.asarray(params.kp_base)),
+        kp_arm=tuple(kp_scale * np.asarray(params.kp_arm)),
+        kv_base=tuple(kv_scale * np.asarray(params.kv_base)),
+        kv_arm=tuple(kv_scale * np.asarray(params.kv_arm)),
+    )
+
+
+def gravity_torques(plant: MultibodyPlant, context, v_indices: np.ndarray) -> np.ndarray:
+    """g(q) of the dynamics at `context` for the velocities `v_indices`, in that order."""
+    return -plant.CalcGravityGeneralizedForces(context)[v_indices]
+
+
 def pd_gravity_torques(
     plant, context, q_des: np.ndarray, kp: np.ndarray, kv: np.ndarray, q_indices: np.ndarray, v_indices: np.ndarray
 ) -> np.ndarray:
     """tau of eq_passage:control at the plant state in `context`, for the coordinates `q_indices`
     (velocities `v_indices`) in that order; K_p, K_v diagonals and q_des in the same order."""
     q, v = plant.GetPositions(context), plant.GetVelocities(context)
-    g = -plant.CalcGravityGeneralizedForces(context)
-    return -kp * (q[q_indices] - q_des) - kv * v[v_indices] + g[v_indices]
+    return -kp * (q[q_indices] - q_des) - kv * v[v_indices] + gravity_torques(plant, context, v_indices)
+
+
+class ControlLaw(Protocol):
+    """A joint-space law tau = law(plant, context, q_des) (paper order) with diagonal gains.
+
+    `kp` defines V_i = 1/2 edot' M edot + 1/2 e' K_p e and `kv` the bound -edot' K_v edot.
+    """
+
+    kp: np.ndarray
+    kv: np.ndarray
+
+    def __call__(self, plant: MultibodyPlant, context, q_des: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class PdGravityLaw:
+    """The paper's eq_passage:control: tau = -K_p (q - q_des) - K_v qdot + g(q)."""
+
+    kp: np.ndarray
+    kv: np.ndarray
+    q_indices: np.ndarray
+    v_indices: np.ndarray
+
+    def __call__(self, plant: MultibodyPlant, context, q_des: np.ndarray) -> np.ndarray:
+        return pd_gravity_torques(plant, context, q_des, self.kp, self.kv, self.q_indices, self.v_indices)
 
 
 class PdGravityController(LeafSystem):
@@ -45,15 +97,15 @@ class PdGravityController(LeafSystem):
 
     Input `state`: the plant's full state [q; v]. Input `q_des`: the robots' desired
     coordinates (10 N, robot-major, paper order). Output `actuation`: the plant's actuation
-    vector. With `pd_implementation: implicit` (ControllerParams) the K_p, K_v terms are the
-    plant's own joint-actuator PD controllers (build the team with `pd_gains=gains(...)`):
-    `actuation` then carries only g(q), and one output `desired_state_i` per robot gives
-    [q_des_i; 0] in that model's actuator order. `add_controlled_team` builds and wires either form.
+    vector. With `pd_implementation: implicit` the K_p, K_v terms are the plant's own
+    joint-actuator PD controllers (a physical `add_team` sets their gains): `actuation` then
+    carries only g(q), and one output `desired_state_i` per robot gives [q_des_i; 0] in that
+    model's actuator order. `mmtrack.station` wires either form.
     With `object_weight_feedforward`, each hand also pushes up with 1/N of the object's
     weight (tau += J_i^T f_i), which removes the static sag the paper's law leaves.
     """
 
-    def __init__(self, team: Team, params: ControllerParams, object_weight_feedforward: bool = False):
+    def __init__(self, team: Team, params: ControllerParams):
         super().__init__()
         self._plant = team.plant
         self._context = team.plant.CreateDefaultContext()
@@ -63,20 +115,21 @@ class PdGravityController(LeafSystem):
         self._u_idx = team.actuator_indices
         self.kp, self.kv = gains(params, team.n)
         self.implicit = params.pd_implementation == "implicit"
-        self._feedforward = object_weight_feedforward and team.object_body is not None
+        self._feedforward = params.object_weight_feedforward
         nx = team.plant.num_multibody_states()
-        self.DeclareVectorInputPort("state", BasicVector(nx))
-        self.DeclareVectorInputPort("q_des", BasicVector(len(self._q_idx)))
-        self.DeclareVectorOutputPort("actuation", BasicVector(team.plant.num_actuators()), self._calc)
+        self.state_port = self.DeclareVectorInputPort("state", BasicVector(nx))
+        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(self._q_idx)))
+        self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(team.plant.num_actuators()), self._calc)
+        self.desired_state_ports = []
         if self.implicit:
             for r in team.robots:
                 order = np.argsort(r.actuator_indices)  # paper order -> the model's actuator order
-                self.DeclareVectorOutputPort(
+                self.desired_state_ports.append(self.DeclareVectorOutputPort(
                     f"desired_state_{r.index}", BasicVector(20),
                     lambda context, output, i=r.index, order=order: output.SetFromVector(
-                        np.concatenate([self.get_input_port(1).Eval(context)[10 * i : 10 * i + 10][order], np.zeros(10)])
+                        np.concatenate([self.q_des_port.Eval(context)[10 * i : 10 * i + 10][order], np.zeros(10)])
                     ),
-                )
+                ))
 
     def torques(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
         """tau (10 N,) of eq_passage:control at plant state x, paper order (the whole law)."""
@@ -89,7 +142,7 @@ class PdGravityController(LeafSystem):
     def _object_weight_torques(self) -> np.ndarray:
         plant, team = self._plant, self._team
         m_o = plant.CalcTotalMass(self._context, [team.object_body.model_instance()])
-        f_W = np.array([0.0, 0.0, m_o * 9.81 / team.n])
+        f_W = -m_o * plant.gravity_field().gravity_vector() / team.n
         tau = np.zeros(plant.num_velocities())
         for r in team.robots:
             J = plant.CalcJacobianTranslationalVelocity(
@@ -99,32 +152,14 @@ class PdGravityController(LeafSystem):
         return tau
 
     def _calc(self, context, output) -> None:
-        x = self.get_input_port(0).Eval(context)
+        x = self.state_port.Eval(context)
         if self.implicit:
             self._plant.SetPositionsAndVelocities(self._context, x)
-            tau = -self._plant.CalcGravityGeneralizedForces(self._context)[self._v_idx]
+            tau = gravity_torques(self._plant, self._context, self._v_idx)
             if self._feedforward:
                 tau += self._object_weight_torques()[self._v_idx]
         else:
-            tau = self.torques(x, self.get_input_port(1).Eval(context))
+            tau = self.torques(x, self.q_des_port.Eval(context))
         u = np.zeros(self._plant.num_actuators())
         u[self._u_idx] = tau
         output.SetFromVector(u)
-
-
-def add_controlled_team(builder, scenario: Scenario, object_weight_feedforward: bool = False,
-                        **team_kw) -> tuple[Team, PdGravityController]:
-    """The team (`add_team(builder, scenario, **team_kw)`, with the plant's PD gains when the
-    controller is implicit) and its `PdGravityController`, wired plant state -> controller ->
-    actuation (and desired states). The caller connects q_des to the controller's input 1."""
-    params = scenario.controller
-    implicit = params.pd_implementation == "implicit"
-    team = add_team(builder, scenario, pd_gains=gains(params, scenario.team.n_robots) if implicit else None, **team_kw)
-    controller = builder.AddSystem(PdGravityController(team, params, object_weight_feedforward))
-    plant = team.plant
-    builder.Connect(plant.get_state_output_port(), controller.get_input_port(0))
-    builder.Connect(controller.get_output_port(0), plant.get_actuation_input_port())
-    if implicit:
-        for r in team.robots:
-            builder.Connect(controller.GetOutputPort(f"desired_state_{r.index}"), plant.get_desired_state_input_port(r.model))
-    return team, controller

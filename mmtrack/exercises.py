@@ -13,7 +13,7 @@ any other exception is reported with the input that caused it.
 | 02       | `hermite_basis`             | `check_hermite_basis`         | `mmtrack.smoothing.hermite` (Drake)|
 | 03       | `superellipse`              | `check_superellipse`          | `mmtrack.footprint.SuperEllipse`   |
 | 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
-| 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.lyapunov` (simulated)     |
+| 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.arm` (simulated)          |
 | 06       | `held_target`               | `check_zero_order_hold`       | the paper's hold on [t_k, t_k+1)   |
 
 Grading outside the notebook: `python -m mmtrack.exercises FILE...` runs the checkers on the
@@ -35,7 +35,6 @@ import numpy as np
 
 Status = Literal["passed", "failed", "not implemented"]
 MAX_MESSAGES = 5
-GRAVITY = 9.81  # m/s^2, Drake's default
 
 
 @dataclass(frozen=True)
@@ -448,7 +447,7 @@ def _potential(fn: Callable, d: np.ndarray, alpha: float, d_safe: float, k: floa
 
 def tcp_jacobian(plant, context) -> np.ndarray:
     """J_E (3, nv): translational Jacobian of the Panda's TCP (0.1034 m along the hand's z) in the
-    world frame, for the single-arm plant of `mmtrack.lyapunov` (given to the student)."""
+    world frame, for the single-arm plant of `mmtrack.arm` (given to the student)."""
     from pydrake.multibody.tree import JacobianWrtVariable
 
     from mmtrack.panda import HAND_BODY, p_HE
@@ -459,7 +458,7 @@ def tcp_jacobian(plant, context) -> np.ndarray:
 
 @dataclass
 class _StudentLaw:
-    """The student's `fn(plant, context, q_des, kp, kv, payload_kg)` as a `mmtrack.lyapunov.ControlLaw`."""
+    """The student's `fn(plant, context, q_des, kp, kv, payload_kg)` as a `mmtrack.control.ControlLaw`."""
 
     fn: Callable
     kp: np.ndarray
@@ -473,17 +472,17 @@ class _StudentLaw:
 @_checker("PD + gravity law with a payload feed-forward")
 def check_pd_law(fn: Callable, report: _Report, rng: np.random.Generator) -> None:
     """`fn(plant, context, q_des, kp, kv, payload_kg) -> tau (7,)` for the fixed-base Panda of
-    `mmtrack.lyapunov`: tau = -K_p (q - q_des) - K_v qdot + g(q) + J_E(q)^T (0, 0, m g), which
+    `mmtrack.arm`: tau = -K_p (q - q_des) - K_v qdot + g(q) + J_E(q)^T (0, 0, m g), which
     holds a payload of m kg at the TCP with no static error."""
-    from mmtrack import lyapunov as ly
+    from mmtrack.arm import make_arm, paper_law
     from mmtrack.notebook import scenario_path
     from mmtrack.scenario import load_scenario
 
-    arm = ly.make_arm(load_scenario(scenario_path("quick")), mobile=False, time_step=1e-3)
+    arm = make_arm(load_scenario(scenario_path("quick")), mobile=False, time_step=1e-3)
     plant, ctx = arm.plant, arm.context
-    law = ly.paper_law(arm)
+    law = paper_law(arm)
     kp, kv, m = law.kp, law.kv, 2.0
-    f = np.array([0.0, 0.0, m * GRAVITY])
+    f = -m * plant.gravity_field().gravity_vector()
     parts = {"P": [], "D": [], "gravity": [], "feed-forward": []}
     got, want = [], []
     for _ in range(12):
@@ -535,13 +534,14 @@ def _explain_torques(report: _Report, error: np.ndarray, parts: dict[str, np.nda
 def _payload_settles(fn: Callable, report: _Report, arm, law, m: float, f: np.ndarray) -> None:
     """Simulate the arm holding the payload (its weight as the constant disturbance -J_E(q_des)^T f):
     the law must settle on q_des; the paper's law would settle at K_p^-1 w."""
-    from mmtrack import lyapunov as ly
+    from mmtrack.arm import simulate_arm
+    from mmtrack.disturbances import ConstantDisturbance
 
     arm.set_state(arm.q_nominal, np.zeros(arm.n))
     w = -tcp_jacobian(arm.plant, arm.context).T @ f
     student = _StudentLaw(fn, law.kp, law.kv, m)
     try:
-        tr = ly.simulate_arm(arm, student, arm.q_nominal, disturbance=ly.ConstantDisturbance(w), duration=1.0)
+        tr = simulate_arm(arm, student, arm.q_nominal, disturbance=ConstantDisturbance(w), duration=1.0)
     except Exception as e:  # noqa: BLE001 - the student's law inside the simulator
         raise _Stop(f"simulating your law failed: {type(e).__name__}: {e}") from None
     report.checks += 1

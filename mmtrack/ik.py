@@ -59,7 +59,7 @@ from mmtrack.collision import (
 from mmtrack.evaluators import drake_evaluator
 from mmtrack.plan import PlanSamples
 from mmtrack.scenario import Scenario
-from mmtrack.team import Team, add_team
+from mmtrack.team import Team, add_team, initial_configuration
 
 GRASP_LEVER = 0.2  # m, spacing of the three grasp points
 GRASP_PROJECTION_STEPS = 3
@@ -79,10 +79,10 @@ class IKTeam:
     geometry: IKGeometry
 
 
-def make_ik_team(scenario: Scenario) -> IKTeam:
-    """Build the IK plant: `add_team(collision='sphere', visual='none', with_object=True, grasp=False)`."""
+def make_ik_team(scenario: Scenario, q0: np.ndarray) -> IKTeam:
+    """Build the IK plant: the kinematic team with sphere collision geometry and no visuals."""
     builder = DiagramBuilder()
-    team = add_team(builder, scenario, collision="sphere", visual="none", with_object=True, grasp=False, time_step=0.0)
+    team = add_team(builder, scenario, q0, collision="sphere", visual="none")
     geometry = prepare_ik_geometry(team)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
@@ -153,10 +153,12 @@ def _quaternion_rpy(rpy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class OnlineIK:
     """eq_passage:ik for the whole team, one `solve` per IK update (no simulation code here)."""
 
-    def __init__(self, scenario: Scenario, ik_team: IKTeam | None = None, route: Route | None = None):
+    def __init__(self, scenario: Scenario, q0: np.ndarray | None = None, ik_team: IKTeam | None = None,
+                 route: Route | None = None):
+        """`q0`: the initial robot coordinates (default `team.initial_configuration(scenario)`)."""
         self.scenario = scenario
         self.params = p = scenario.ik
-        self.ik_team = ik_team or make_ik_team(scenario)
+        self.ik_team = ik_team or make_ik_team(scenario, initial_configuration(scenario) if q0 is None else q0)
         self.team = team = self.ik_team.team
         self.plant = plant = team.plant
         self.ctx = self.ik_team.plant_context

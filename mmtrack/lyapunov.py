@@ -12,389 +12,36 @@ Lyapunov function V_i = 1/2 edot' M(q) edot + 1/2 e' K_p e. Along solutions
 
 where D is the Panda URDF's joint damping (0.003 N m s/rad), so V_dot <= -edot' K_v edot + edot' w.
 This module evaluates V and V_dot from Drake's M, C qdot (bias term), g and Mdot (AutoDiff)
-on simulated trajectories of one Panda (fixed or mobile base), compares them with a finite
-difference of V, and runs the ISS, multi-rate (zero-order-held q_des) and team-sag studies.
+on simulated trajectories of one Panda (`mmtrack.arm`, fixed or mobile base), compares them
+with a finite difference of V, and runs the ISS, multi-rate (zero-order-held q_des) and
+team-sag studies (the team on `mmtrack.station`).
 
-The law is pluggable (`ControlLaw`): any object with diagonal gains `kp`, `kv` (which define
-V_i and the bound) and `__call__(plant, context, q_des) -> tau`. Torques and w enter through
-the plant's applied generalised force port: ideal actuators without effort limits, as the
-analysis assumes. Units: rad, m, N*m, N; vectors are in the paper's coordinate order
-[base x, y, yaw, joints 1..7] (fixed base: joints 1..7).
+The law is pluggable (`mmtrack.control.ControlLaw`): any object with diagonal gains `kp`, `kv`
+(which define V_i and the bound) and `__call__(plant, context, q_des) -> tau`. Units: rad, m,
+N*m, N; vectors are in the paper's coordinate order [base x, y, yaw, joints 1..7] (fixed base:
+joints 1..7).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
-from typing import Callable, Literal, Protocol
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import pandas as pd
 import scipy.linalg
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient
-from pydrake.math import RigidTransform
-from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
 
-from mmtrack.control import add_controlled_team, gains, pd_gravity_torques
-from mmtrack.panda import ARM_JOINTS, Q_READY, add_panda
+from mmtrack.arm import Arm, Trajectory, paper_law, sample_initial_states, simulate_arm
+from mmtrack.control import ControlLaw, gains, scaled_params
+from mmtrack.disturbances import Disturbance, DisturbanceKind, SinusoidalDisturbance, make_disturbance
+from mmtrack.hold import add_held_reference
 from mmtrack.scenario import ControllerParams, Scenario
-from mmtrack.team import Team, add_mobile_base, add_team
-
-GRAVITY = 9.81  # m/s^2, Drake's default
-
-
-# ---------------------------------------------------------------------------------------------
-# One Panda
-
-
-def _arm_plant(scenario: Scenario, mobile: bool, time_step: float) -> tuple[MultibodyPlant, list]:
-    """A standalone finalised plant with one Panda (no geometry); returns it and its joints in paper order."""
-    plant = MultibodyPlant(time_step)
-    if time_step > 0:
-        plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    model = add_panda(plant, "panda", collision="none", visual="none")
-    link0 = plant.GetFrameByName("panda_link0", model)
-    if mobile:
-        joints, base = add_mobile_base(plant, scenario, model, 0)
-        plant.WeldFrames(base.body_frame(), link0, RigidTransform([0, 0, scenario.team.base.height]))
-    else:
-        joints = []
-        plant.WeldFrames(plant.world_frame(), link0)
-    plant.Finalize()
-    return plant, joints + [plant.GetJointByName(n, model) for n in ARM_JOINTS]
-
-
-@dataclass
-class Arm:
-    """One Panda on a fixed base (7 coordinates) or a mobile base (10: x, y, yaw, joints 1..7).
-
-    `plant` is a standalone plant for the analysis (its own `context`); simulations build
-    identical copies (`new_plant`). `time_step` 0 is a continuous plant, else discrete (SAP).
-    """
-
-    scenario: Scenario
-    mobile: bool = False
-    time_step: float = 0.0
-    plant: MultibodyPlant = field(init=False, repr=False)
-    q_indices: np.ndarray = field(init=False, repr=False)
-    v_indices: np.ndarray = field(init=False, repr=False)
-    damping: np.ndarray = field(init=False, repr=False)
-
-    def __post_init__(self):
-        self.plant, joints = _arm_plant(self.scenario, self.mobile, self.time_step)
-        self.q_indices = np.array([j.position_start() for j in joints])
-        self.v_indices = np.array([j.velocity_start() for j in joints])
-        self.damping = np.concatenate([j.default_damping_vector() for j in joints])
-        self.context = self.plant.CreateDefaultContext()
-        self._plant_ad = self.plant.ToAutoDiffXd()
-        self._context_ad = self._plant_ad.CreateDefaultContext()
-
-    @property
-    def n(self) -> int:
-        return len(self.q_indices)
-
-    @property
-    def q_nominal(self) -> np.ndarray:
-        """The ready posture (base at the origin for the mobile arm), paper order."""
-        return np.concatenate([np.zeros(3), Q_READY]) if self.mobile else Q_READY.copy()
-
-    @property
-    def q_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Position limits (lower, upper), paper order (the base's are infinite)."""
-        return self.plant.GetPositionLowerLimits()[self.q_indices], self.plant.GetPositionUpperLimits()[self.q_indices]
-
-    def new_plant(self) -> MultibodyPlant:
-        return _arm_plant(self.scenario, self.mobile, self.time_step)[0]
-
-    def set_state(self, q: np.ndarray, v: np.ndarray):
-        """Set `context` to (q, v) given in paper order; returns it."""
-        x = np.zeros(2 * self.n)
-        x[self.q_indices], x[self.n + self.v_indices] = q, v
-        self.plant.SetPositionsAndVelocities(self.context, x)
-        return self.context
-
-    def dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """M(q), C(q, v) v, g(q) and Mdot = dM/dt along v, paper order (Mdot by AutoDiff)."""
-        plant, ctx = self.plant, self.set_state(q, v)
-        iv = self.v_indices
-        M = plant.CalcMassMatrix(ctx)[np.ix_(iv, iv)]
-        c = plant.CalcBiasTerm(ctx)[iv]
-        g = -plant.CalcGravityGeneralizedForces(ctx)[iv]
-        q_full, v_full = np.zeros(self.n), np.zeros(self.n)
-        q_full[self.q_indices], v_full[self.v_indices] = q, v  # qdot = v: every joint has one dof
-        self._plant_ad.SetPositions(self._context_ad, [AutoDiffXd(a, [b]) for a, b in zip(q_full, v_full)])
-        M_ad = self._plant_ad.CalcMassMatrix(self._context_ad)
-        Mdot = ExtractGradient(M_ad.reshape(-1)).reshape(self.n, self.n)[np.ix_(iv, iv)]
-        return M, c, g, Mdot
-
-
-def make_arm(scenario: Scenario, mobile: bool = False, time_step: float = 0.0) -> Arm:
-    """One Panda for the analysis; the mobile base takes `scenario.team.base`."""
-    return Arm(scenario, mobile, time_step)
-
-
-# ---------------------------------------------------------------------------------------------
-# Control laws
-
-
-class ControlLaw(Protocol):
-    """A joint-space law tau = law(plant, context, q_des) (paper order) with diagonal gains.
-
-    `kp` defines V_i = 1/2 edot' M edot + 1/2 e' K_p e and `kv` the bound -edot' K_v edot.
-    """
-
-    kp: np.ndarray
-    kv: np.ndarray
-
-    def __call__(self, plant: MultibodyPlant, context, q_des: np.ndarray) -> np.ndarray: ...
-
-
-@dataclass
-class PdGravityLaw:
-    """The paper's eq_passage:control: tau = -K_p (q - q_des) - K_v qdot + g(q)."""
-
-    kp: np.ndarray
-    kv: np.ndarray
-    q_indices: np.ndarray
-    v_indices: np.ndarray
-
-    def __call__(self, plant: MultibodyPlant, context, q_des: np.ndarray) -> np.ndarray:
-        return pd_gravity_torques(plant, context, q_des, self.kp, self.kv, self.q_indices, self.v_indices)
-
-
-def scaled_params(params: ControllerParams, kp_scale: float = 1.0, kv_scale: float | None = None) -> ControllerParams:
-    """Gains scaled: K_p by kp_scale, K_v by kv_scale (default sqrt(kp_scale): same damping ratio)."""
-    kv_scale = math.sqrt(kp_scale) if kv_scale is None else kv_scale
-    s = lambda gains_, k: tuple(k * np.asarray(gains_))  # noqa: E731
-    return dataclasses.replace(
-        params,
-        kp_base=s(params.kp_base, kp_scale),
-        kp_arm=s(params.kp_arm, kp_scale),
-        kv_base=s(params.kv_base, kv_scale),
-        kv_arm=s(params.kv_arm, kv_scale),
-    )
-
-
-def paper_law(arm: Arm, params: ControllerParams | None = None) -> PdGravityLaw:
-    """eq_passage:control with the scenario's gains (or `params`) for this arm."""
-    kp, kv = gains(params or arm.scenario.controller, 1)
-    if not arm.mobile:
-        kp, kv = kp[3:], kv[3:]
-    return PdGravityLaw(kp, kv, arm.q_indices, arm.v_indices)
-
-
-# ---------------------------------------------------------------------------------------------
-# Disturbances w_i(t)
-
-
-class Disturbance(Protocol):
-    """w(t) (paper order, N*m or N) entering with tau; `bound` is ||w||_inf = max_t max_k |w_k(t)|."""
-
-    bound: float
-
-    def __call__(self, t: float) -> np.ndarray: ...
-
-
-@dataclass(frozen=True)
-class ConstantDisturbance:
-    w: np.ndarray
-
-    @property
-    def bound(self) -> float:
-        return float(np.max(np.abs(self.w)))
-
-    def __call__(self, t: float) -> np.ndarray:
-        return np.asarray(self.w, float)
-
-
-@dataclass(frozen=True)
-class SinusoidalDisturbance:
-    """w_k(t) = a_k sin(2 pi f t + phi_k)."""
-
-    amplitude: np.ndarray
-    frequency_hz: float
-    phase: np.ndarray
-
-    @property
-    def bound(self) -> float:
-        return float(np.max(np.abs(self.amplitude)))
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.amplitude * np.sin(2 * np.pi * self.frequency_hz * t + self.phase)
-
-
-@dataclass(frozen=True)
-class RandomDisturbance:
-    """Piecewise-constant w, uniform in [-a_k, a_k], a new value every `hold_s`; seeded, deterministic."""
-
-    amplitude: np.ndarray
-    hold_s: float
-    seed: int = 0
-
-    @property
-    def bound(self) -> float:
-        return float(np.max(np.abs(self.amplitude)))
-
-    def __call__(self, t: float) -> np.ndarray:
-        k = int(math.floor(t / self.hold_s + 1e-9))
-        u = np.random.default_rng((self.seed, k)).uniform(-1.0, 1.0, len(self.amplitude))
-        return self.amplitude * u
-
-
-DisturbanceKind = Literal["constant", "sinusoidal", "random"]
-
-
-def make_disturbance(
-    kind: DisturbanceKind, n: int, bound: float, frequency_hz: float = 5.0, hold_s: float = 0.02, seed: int = 0
-) -> Disturbance:
-    """A disturbance with ||w||_inf = `bound` on every one of n coordinates (sinusoid phases staggered)."""
-    a = np.full(n, float(bound))
-    if kind == "constant":
-        return ConstantDisturbance(a)
-    if kind == "sinusoidal":
-        return SinusoidalDisturbance(a, frequency_hz, 2 * np.pi * np.arange(n) / n)
-    if kind == "random":
-        return RandomDisturbance(a, hold_s, seed)
-    raise ValueError(f"unknown disturbance kind {kind!r}")
-
-
-# ---------------------------------------------------------------------------------------------
-# Simulation of one arm
-
-
-class _ClosedLoop(LeafSystem):
-    """Generalised forces tau(x, q_des) + w(t) on the arm's plant (ideal actuators)."""
-
-    def __init__(self, arm: Arm, law: ControlLaw, disturbance: Disturbance | None):
-        super().__init__()
-        self._arm, self._law, self._w = arm, law, disturbance
-        self.DeclareVectorInputPort("state", BasicVector(2 * arm.n))
-        self.DeclareVectorInputPort("q_des", BasicVector(arm.n))
-        self.DeclareVectorOutputPort("generalized_force", BasicVector(arm.n), self._calc)
-
-    def _calc(self, context, output) -> None:
-        arm = self._arm
-        x = self.get_input_port(0).Eval(context)
-        arm.plant.SetPositionsAndVelocities(arm.context, x)
-        f = self._law(arm.plant, arm.context, self.get_input_port(1).Eval(context))
-        if self._w is not None:
-            f = f + self._w(context.get_time())
-        out = np.zeros(arm.n)
-        out[arm.v_indices] = f
-        output.SetFromVector(out)
-
-
-class HeldReference(LeafSystem):
-    """q_des[k] = r(t_k) at t_k = k / rate, held in between (the paper's zero-order hold);
-    rate None passes r(t) through continuously."""
-
-    def __init__(self, reference: Callable[[float], np.ndarray], n: int, rate_hz: float | None):
-        super().__init__()
-        self._r = reference
-        if rate_hz is None:
-            self.DeclareVectorOutputPort("q_des", BasicVector(n), lambda c, o: o.SetFromVector(self._r(c.get_time())))
-            return
-        state = self.DeclareDiscreteState(np.asarray(reference(0.0), float))
-        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._sample)
-        self.DeclareStateOutputPort("q_des", state)
-
-    def _sample(self, context, discrete_state) -> None:
-        discrete_state.set_value(self._r(context.get_time()))
-
-
-@dataclass
-class Trajectory:
-    """Samples of a simulation: time t (K,), q, v, q_des (K, n) in paper order."""
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    q_des: np.ndarray
-
-    @property
-    def e(self) -> np.ndarray:
-        """e = q - q_des[k] (paper Section 4.4)."""
-        return self.q - self.q_des
-
-
-Reference = np.ndarray | Callable[[float], np.ndarray]
-
-
-def _simulator(diagram, time_step: float, accuracy: float) -> Simulator:
-    sim = Simulator(diagram)
-    if time_step == 0:
-        ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy), sim)
-    return sim
-
-
-def simulate_arm(
-    arm: Arm,
-    law: ControlLaw,
-    q0: np.ndarray,
-    v0: np.ndarray | None = None,
-    q_des: Reference | None = None,
-    update_rate_hz: float | None = None,
-    disturbance: Disturbance | None = None,
-    duration: float = 2.0,
-    sample_dt: float = 1e-3,
-    accuracy: float = 1e-8,
-) -> Trajectory:
-    """Simulate one arm under `law` from (q0, v0), sampled every `sample_dt` s.
-
-    `q_des` is a fixed target (default `arm.q_nominal`) or a reference r(t), zero-order held
-    at `update_rate_hz` (None: followed continuously). A continuous plant is integrated with
-    error-controlled RK3 at `accuracy`; a discrete one steps at its time step.
-    """
-    builder = DiagramBuilder()
-    plant = builder.AddSystem(arm.new_plant())
-    loop = builder.AddSystem(_ClosedLoop(arm, law, disturbance))
-    q_des = arm.q_nominal if q_des is None else q_des
-    if callable(q_des):
-        source = builder.AddSystem(HeldReference(q_des, arm.n, update_rate_hz))
-    else:
-        source = builder.AddSystem(ConstantVectorSource(np.asarray(q_des, float)))
-    builder.Connect(plant.get_state_output_port(), loop.get_input_port(0))
-    builder.Connect(source.get_output_port(), loop.get_input_port(1))
-    builder.Connect(loop.get_output_port(), plant.get_applied_generalized_force_input_port())
-    x_log = LogVectorOutput(plant.get_state_output_port(), builder, sample_dt)
-    r_log = LogVectorOutput(source.get_output_port(), builder, sample_dt)
-    diagram = builder.Build()
-    sim = _simulator(diagram, arm.time_step, accuracy)
-    ctx = sim.get_mutable_context()
-    x0 = np.zeros(2 * arm.n)
-    x0[arm.q_indices] = q0
-    x0[arm.n + arm.v_indices] = np.zeros(arm.n) if v0 is None else v0
-    plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(ctx), x0)
-    sim.AdvanceTo(duration)
-    xs = x_log.FindLog(ctx)
-    rs = r_log.FindLog(ctx)
-    x = xs.data().T
-    return Trajectory(xs.sample_times(), x[:, arm.q_indices], x[:, arm.n + arm.v_indices], rs.data().T)
-
-
-def sample_initial_states(
-    arm: Arm,
-    count: int,
-    joint_error: float = 0.3,
-    base_error: tuple[float, float, float] = (0.2, 0.2, 0.3),
-    speed: float = 0.5,
-    margin: float = 0.1,
-    seed: int = 0,
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(q0, v0) pairs: uniform errors around `arm.q_nominal` (rad; base m, m, rad) kept `margin`
-    inside the joint limits, and uniform initial velocities up to `speed` (rad/s or m/s)."""
-    rng = np.random.default_rng(seed)
-    scale = np.concatenate([base_error, np.full(7, joint_error)]) if arm.mobile else np.full(7, joint_error)
-    lo, hi = arm.q_limits
-    out = []
-    for _ in range(count):
-        q0 = np.clip(arm.q_nominal + rng.uniform(-1, 1, arm.n) * scale, lo + margin, hi - margin)
-        out.append((q0, rng.uniform(-speed, speed, arm.n)))
-    return out
+from mmtrack.station import make_station
+from mmtrack.team import Team, add_team, initial_configuration
 
 
 # ---------------------------------------------------------------------------------------------
@@ -697,27 +344,29 @@ def simulate_team(
     amplitude: float = 0.0,
     period: float = 4.0,
     duration: float = 2.0,
-    object_weight_feedforward: bool = False,
     params: ControllerParams | None = None,
     sample_dt: float = 0.01,
+    q0: np.ndarray | None = None,
 ) -> TeamRun:
-    """The team under `PdGravityController` with every base translating by d(t) along world x,
-    d(t) = amplitude (1 - cos(2 pi t / period)) / 2 (amplitude 0: hold), q_des zero-order held
-    at `update_rate_hz`. The arms' joints stay at the initial configuration, so the reference
-    keeps the grasp consistent and moves the object by d(t)."""
+    """The station (gains `params`, default the scenario's) with every base translating by d(t)
+    along world x, d(t) = amplitude (1 - cos(2 pi t / period)) / 2 (amplitude 0: hold), q_des
+    zero-order held at `update_rate_hz`, from the initial configuration `q0` (default
+    `initial_configuration`). The arms' joints stay at q0, so the reference keeps the grasp
+    consistent and moves the object by d(t)."""
     scenario = scenario if params is None else dataclasses.replace(scenario, controller=params)
+    q0 = initial_configuration(scenario) if q0 is None else q0
     builder = DiagramBuilder()
-    team, controller = add_controlled_team(builder, scenario, object_weight_feedforward, collision="none", visual="none")
-    plant = team.plant
-    q0 = plant.GetDefaultPositions()[team.q_indices]
+    station = builder.AddSystem(make_station(scenario, q0, collision="none"))
+    team, plant = station.team, station.plant
     shift = np.zeros(len(q0))
     shift[0::10] = amplitude  # base_x of every robot, paper order
     ref = smooth_reference(q0, shift, period)
-    source = builder.AddSystem(HeldReference(ref, len(q0), update_rate_hz))
-    builder.Connect(source.get_output_port(), controller.get_input_port(1))
-    diagram = builder.Build()
-    sim = _simulator(diagram, plant.time_step(), 1e-6)
+    held = add_held_reference(builder, ref, len(q0), update_rate_hz)
+    builder.Connect(held.output_port, station.GetInputPort("q_des"))
+    sim = Simulator(builder.Build())
+    ApplySimulatorConfig(scenario.simulation.simulator, sim)
     ctx = sim.get_mutable_context()
+    held.initialize(ctx)
     pctx = plant.GetMyContextFromRoot(ctx)
     p0 = plant.EvalBodyPoseInWorld(pctx, team.object_body).translation().copy()
     ts, errs, ps = [], [], []
@@ -731,6 +380,10 @@ def simulate_team(
     return TeamRun(t, np.array(errs), np.array(ps), p_ref)
 
 
+def _with_feedforward(params: ControllerParams, on: bool) -> ControllerParams:
+    return dataclasses.replace(params, object_weight_feedforward=on)
+
+
 def team_multirate_study(
     scenario: Scenario,
     rates_hz: list[float | None],
@@ -742,10 +395,12 @@ def team_multirate_study(
     """Team tracking of a moving formation per (rate_hz, feedforward): joint_e_max (max ||q - r||),
     object_e_max / object_e_rms (||p_O - p_O,ref||, m) and the mean vertical object error sag_mean (m)."""
     duration = period / 2 if duration is None else duration
+    q0 = initial_configuration(scenario)
     rows = []
     for ff in feedforward:
         for rate in rates_hz:
-            run = simulate_team(scenario, rate, amplitude, period, duration, ff)
+            params = _with_feedforward(scenario.controller, ff)
+            run = simulate_team(scenario, rate, amplitude, period, duration, params, q0=q0)
             d = np.linalg.norm(run.p_O - run.p_O_ref, axis=1)
             rows.append(
                 dict(
@@ -760,9 +415,10 @@ def team_multirate_study(
     return pd.DataFrame(rows)
 
 
-def predicted_sag(team: Team, params: ControllerParams, feedforward: bool) -> float:
+def predicted_sag(team: Team, params: ControllerParams) -> float:
     """Static drop (m) of the object under its weight, from a 6-D compliance model at the
-    initial configuration (small displacements, gravity exactly compensated).
+    team's default configuration (small displacements, gravity exactly compensated), with the
+    gains and the object-weight feed-forward of `params`.
 
     Hand i's compliance C_arm,i = J_i K_p^-1 J_i' (spatial Jacobian of E_i, world frame) is in
     series with the bushing's (1/k_rot, 1/k_b), C_i = C_arm,i + C_b. With G_i the grasp map of
@@ -774,8 +430,8 @@ def predicted_sag(team: Team, params: ControllerParams, feedforward: bool) -> fl
     kp, _ = gains(params, 1)
     b = team.scenario.team.bushing
     C_b = np.diag([1 / b.rotational_stiffness] * 3 + [1 / b.translational_stiffness] * 3)
-    W = np.array([0, 0, 0, 0, 0, team.scenario.object.mass * GRAVITY])
-    f_ff = W / team.n if feedforward else np.zeros(6)
+    W = np.concatenate([np.zeros(3), -team.scenario.object.mass * plant.gravity_field().gravity_vector()])
+    f_ff = W / team.n if params.object_weight_feedforward else np.zeros(6)
     p_O = plant.EvalBodyPoseInWorld(ctx, team.object_body).translation()
     K, rhs = np.zeros((6, 6)), np.zeros(6)
     for r in team.robots:
@@ -797,19 +453,20 @@ def team_sag_study(
 ) -> pd.DataFrame:
     """Object sag (m) when the team holds still, per (gain_scale, feedforward): measured (mean
     object drop over the last 0.5 s) beside `predicted_sag`."""
-    team = add_team(None, scenario, collision="none", visual="none")
+    q0 = initial_configuration(scenario)
+    team = add_team(DiagramBuilder(), scenario, q0, collision="none")
     rows = []
     for s in gain_scales:
-        params = scaled_params(scenario.controller, s)
         for ff in (False, True):
-            run = simulate_team(scenario, duration=duration, object_weight_feedforward=ff, params=params)
+            params = _with_feedforward(scaled_params(scenario.controller, s), ff)
+            run = simulate_team(scenario, duration=duration, params=params, q0=q0)
             tail = run.t >= duration - 0.5
             rows.append(
                 dict(
                     gain_scale=s,
                     feedforward=ff,
                     sag=float(np.mean(run.p_O_ref[tail, 2] - run.p_O[tail, 2])),
-                    sag_predicted=predicted_sag(team, params, ff),
+                    sag_predicted=predicted_sag(team, params),
                 )
             )
     return pd.DataFrame(rows)

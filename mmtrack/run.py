@@ -6,6 +6,7 @@ folder beside it and renamed into place at the end, so DIR never holds a half-wr
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -24,9 +25,46 @@ EXIT_OK, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 
 
 @dataclass
+class PlanFigures:
+    """The offline plan's keys of summary.json (the first ones; s, m, robustness in m)."""
+
+    scenario: str
+    seed: int
+    stl_robustness_plan: float
+    maps2_time_s: float
+    maps2_iterations: int
+    footprint_time_s: float
+    min_superellipse_margin: float
+    min_base_distance_m: float
+    max_base_step_m: float
+
+    @classmethod
+    def of(cls, scenario: Scenario, plan: OfflinePlan) -> PlanFigures:
+        obj, fp = plan.object, plan.footprint.report
+        return cls(scenario.name, obj.seed, obj.robustness.value, obj.maps2.time_s, obj.maps2.iterations,
+                   fp.total_time_s, fp.min_superellipse_margin, fp.min_base_distance_m, fp.max_base_step_m)
+
+
+@dataclass
+class RunSummary:
+    """summary.json: the plan's figures, the judged execution, and the verdict."""
+
+    plan: PlanFigures
+    execution: analysis.Execution
+    success: bool
+    failure_reasons: list[str]
+    judge_time_s: float
+
+    def as_dict(self) -> dict:
+        """The flat mapping written to summary.json."""
+        return (dataclasses.asdict(self.plan) | self.execution.as_dict()
+                | {"success": self.success, "failure_reasons": self.failure_reasons, "judge_time_s": self.judge_time_s})
+
+
+@dataclass
 class RunOutcome:
     exit_code: int
-    summary: dict
+    summary: RunSummary
 
 
 def _save(fig: plt.Figure, path: Path) -> None:
@@ -34,8 +72,8 @@ def _save(fig: plt.Figure, path: Path) -> None:
     plt.close(fig)
 
 
-def write_run_outputs(folder: Path, scenario: Scenario, plan: PlanSamples, result, report: analysis.RunReport,
-                      summary: dict, recording_html: str | None) -> None:
+def write_run_outputs(folder: Path, scenario: Scenario, result, report: analysis.RunReport,
+                      summary: RunSummary, recording_html: str | None) -> None:
     """summary.json, log.csv, figures/*.png and recording.html into `folder`."""
     figures = folder / "figures"
     figures.mkdir(exist_ok=True)
@@ -50,7 +88,7 @@ def write_run_outputs(folder: Path, scenario: Scenario, plan: PlanSamples, resul
         _save(analysis.fig_snapshots(scenario, result.team, result.t, result.x[:, :nq], times), figures / "snapshots.png")
     if recording_html is not None:
         (folder / "recording.html").write_text(recording_html)
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    (folder / "summary.json").write_text(json.dumps(summary.as_dict(), indent=2, default=_json_default))
 
 
 def _json_default(o):
@@ -72,14 +110,14 @@ def progress_bar(total: float, disable: bool = False):
 
     def update(t_sim: float, wall_s: float, step) -> None:
         bar.n = round(t_sim, 1)
-        ms = 1000.0 * step.record.get("wall_time", 0.0)
+        ms = 0.0 if step.record is None else 1000.0 * step.record.wall_time
         bar.set_postfix_str(f"RTF {t_sim / max(wall_s, 1e-9):.2f}, IK {ms:.0f} ms", refresh=False)
         bar.refresh()
 
     return bar, update
 
 
-def simulate_and_judge(scenario: Scenario, plan: PlanSamples, folder: Path, base_summary: dict,
+def simulate_and_judge(scenario: Scenario, plan: PlanSamples, folder: Path, plan_figures: PlanFigures,
                        until: float | None, meshcat, workers: int, show_progress: bool) -> RunOutcome:
     """Run the closed loop on `plan`, judge it and write every output into `folder`."""
     T = scenario.task.horizon if until is None else min(until, scenario.task.horizon)
@@ -90,13 +128,10 @@ def simulate_and_judge(scenario: Scenario, plan: PlanSamples, folder: Path, base
     finally:
         bar.close()
     report = analysis.judge(scenario, plan, result)
-    summary = dict(base_summary) | report.summary
-    ok, why = analysis.is_success(summary)
-    summary["success"] = ok
-    summary["failure_reasons"] = why
-    summary["judge_time_s"] = round(time.perf_counter() - t0 - result.wall_time_s, 3)
+    ok, why = analysis.is_success(report.execution)
+    summary = RunSummary(plan_figures, report.execution, ok, why, round(time.perf_counter() - t0 - result.wall_time_s, 3))
     html = meshcat.StaticHtml() if meshcat is not None else None
-    write_run_outputs(folder, scenario, plan, result, report, summary, html)
+    write_run_outputs(folder, scenario, result, report, summary, html)
     code = EXIT_INTERRUPTED if result.interrupted else (EXIT_OK if ok else EXIT_FAILED)
     return RunOutcome(code, summary)
 
@@ -118,12 +153,8 @@ def run_job(scenario: Scenario, out_dir: Path, force: bool = False, seed: int | 
     with atomic_output_dir(out_dir, force) as tmp:
         write_plan_files(plan, tmp)
         write_plan_figures(scenario, plan, tmp / "figures")
-        p = plan.summary()
-        base = {"scenario": scenario.name, "seed": plan.object.seed} | {
-            k: p[k] for k in ("stl_robustness_plan", "maps2_time_s", "maps2_iterations", "footprint_time_s",
-                              "min_superellipse_margin", "min_base_distance_m", "max_base_step_m")
-        }
-        outcome = simulate_and_judge(scenario, plan.samples(), tmp, base, until, meshcat, workers, show_progress)
+        outcome = simulate_and_judge(scenario, plan.samples(), tmp, PlanFigures.of(scenario, plan), until, meshcat,
+                                     workers, show_progress)
     return outcome
 
 

@@ -10,15 +10,21 @@ angles in degrees where the field name ends in `_deg`.
 """
 from __future__ import annotations
 
+import copy
+import copyreg
 import math
 from dataclasses import field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Callable, Literal
 
 import numpy as np
 import yaml
-from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, model_validator
+from pydantic import BeforeValidator, ConfigDict, Field, PlainSerializer, TypeAdapter, ValidationError, model_validator
 from pydantic.dataclasses import dataclass
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+from pydrake.visualization import VisualizationConfig
 
 from mmtrack.geometry import (
     box_footprint,
@@ -261,6 +267,9 @@ class ControllerParams:
     # dt * max eig(M^-1 K_v) reaches ~8 (> 2, unstable) in the Panda's mode where joints 1 and 3
     # align (theta_2 ~ 0), whose inertia is only link 2's.
     pd_implementation: Literal["implicit", "explicit"] = "implicit"
+    # Each hand also pushes up with 1/N of the object's weight (not in the paper's law, which
+    # leaves the object's weight to sag the grasp; see mmtrack.control).
+    object_weight_feedforward: bool = False
 
     @model_validator(mode="after")
     def _positive(self):
@@ -270,11 +279,104 @@ class ControllerParams:
         return self
 
 
-@dataclass(config=_STRICT)
-class SimulationParams:
-    """Drake simulation: discrete plant step (s)."""
+def _drake_config(schema: type, defaults: Callable[[], Any], choices: dict[str, tuple[str, ...]],
+                  check: Callable[[Any], str | None]) -> Any:
+    """A pydantic field type holding one of Drake's config structs (`schema`), loaded from a YAML
+    mapping by Drake's own loader on top of `defaults()`. Unknown keys, wrong types, a string
+    field outside `choices` and `check(config)` (a reason, or None) give one-line errors."""
 
-    time_step: float = Field(default=1.0e-3, gt=0)
+    def load(value: Any) -> Any:
+        if isinstance(value, schema):
+            return copy.deepcopy(value)
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            raise ValueError(f"must be a mapping of {schema.__name__} fields, got {type(value).__name__}")
+        fields = [f.name for f in schema.__fields__]
+        for key in value:
+            if key not in fields:
+                raise ValueError(f"{key}: unknown key (a {schema.__name__} has {', '.join(fields)})")
+        for key, options in choices.items():
+            if key in value and value[key] not in options:
+                raise ValueError(f"{key}: {value[key]!r} is not one of {', '.join(options)}")
+        for key in fields:
+            if key in value:
+                try:
+                    yaml_load_typed(schema=schema, data=yaml.safe_dump({key: value[key]}), defaults=schema())
+                except (ValueError, RuntimeError) as e:
+                    raise ValueError(f"{key}: {str(e).splitlines()[0]}") from None
+        config = yaml_load_typed(schema=schema, data=yaml.safe_dump(value), defaults=defaults())
+        problem = check(config)
+        if problem:
+            raise ValueError(problem)
+        return config
+
+    return Annotated[schema, BeforeValidator(load), PlainSerializer(lambda c: yaml.safe_load(yaml_dump_typed(c)))]
+
+
+def _reduce_config(config: Any) -> tuple:
+    return _load_config, (type(config), yaml_dump_typed(config))
+
+
+def _load_config(schema: type, text: str) -> Any:
+    return yaml_load_typed(schema=schema, data=text)
+
+
+for _schema in (MultibodyPlantConfig, SimulatorConfig, VisualizationConfig):
+    copyreg.pickle(_schema, _reduce_config)  # Drake's config structs do not pickle; scenarios must (IK worker)
+
+
+def _plant_defaults() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(time_step=1.0e-3, discrete_contact_approximation="sap")
+
+
+def _check_plant(c: MultibodyPlantConfig) -> str | None:
+    if not c.time_step > 0:
+        return "time_step: must be positive (the bushing or weld grasp needs a discrete plant)"
+    if c.discrete_contact_approximation != "sap":
+        return "discrete_contact_approximation: must be 'sap' (the implicit PD actuators and the weld grasp need SAP)"
+    return None
+
+
+def _visualization_defaults() -> VisualizationConfig:
+    return VisualizationConfig(publish_period=0.1, publish_proximity=False, publish_contacts=False,
+                               publish_inertia=False, enable_meshcat_creation=False)
+
+
+def _check_visualization(c: VisualizationConfig) -> str | None:
+    return None if c.publish_period > 0 else "publish_period: must be positive"
+
+
+def _check_simulator(c: SimulatorConfig) -> str | None:
+    for name in ("max_step_size", "accuracy"):
+        if not getattr(c, name) > 0:
+            return f"{name}: must be positive"
+    return None
+
+
+PlantConfig = _drake_config(MultibodyPlantConfig, _plant_defaults, {
+    "contact_model": ("point", "hydroelastic", "hydroelastic_with_fallback"),
+    "discrete_contact_approximation": ("tamsi", "sap", "similar", "lagged"),
+    "contact_surface_representation": ("triangle", "polygon"),
+}, _check_plant)
+SimulatorConfigField = _drake_config(SimulatorConfig, SimulatorConfig,
+                                     {"integration_scheme": tuple(GetIntegrationSchemes())}, _check_simulator)
+VisualizationConfigField = _drake_config(VisualizationConfig, _visualization_defaults, {}, _check_visualization)
+
+
+@dataclass(config=ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True))
+class SimulationParams:
+    """The Drake simulation, in Drake's own config types (their YAML field names; see Drake's docs):
+
+    - `plant`: `MultibodyPlantConfig` of the team's plant (default: discrete, 1 ms, SAP);
+    - `simulator`: `SimulatorConfig` (`ApplySimulatorConfig`; the discrete plant needs no integrator);
+    - `visualization`: `VisualizationConfig` of the Meshcat view (`ApplyVisualizationConfig`; default:
+      illustration geometry every 0.1 s, no proximity geometry, contacts or inertia).
+    """
+
+    plant: PlantConfig = field(default_factory=_plant_defaults)
+    simulator: SimulatorConfigField = field(default_factory=SimulatorConfig)
+    visualization: VisualizationConfigField = field(default_factory=_visualization_defaults)
 
 
 @dataclass(config=_STRICT)

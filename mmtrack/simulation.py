@@ -1,50 +1,39 @@
-"""Drake diagrams of the team under the PD + gravity-compensation law, and their simulation."""
+"""The team holding still under eq_passage:control: how far the object drifts, how fast it simulates."""
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from mmtrack.control import PdGravityController, add_controlled_team
 from mmtrack.panda import Collision, Visual
 from mmtrack.scenario import Scenario
-from mmtrack.team import Team
+from mmtrack.station import Station, make_station
+from mmtrack.team import initial_configuration
 
 
 @dataclass
 class HoldDiagram:
-    """A diagram in which the controller holds the team at a fixed q_des."""
+    """A diagram in which the station holds the team at a fixed q_des."""
 
     diagram: object
-    team: Team
-    controller: PdGravityController
+    station: Station
     q_des_source: ConstantVectorSource
 
 
-def build_hold_diagram(
-    scenario: Scenario,
-    collision: Collision = "mesh",
-    visual: Visual = "coarse",
-    meshcat=None,
-    object_weight_feedforward: bool = False,
-) -> HoldDiagram:
-    """Plant + controller with q_des held at the consistent initial configuration."""
+def build_hold_diagram(scenario: Scenario, collision: Collision = "mesh", visual: Visual = "coarse", meshcat=None,
+                       q0: np.ndarray | None = None) -> HoldDiagram:
+    """The station with q_des held at the initial configuration `q0` (default
+    `team.initial_configuration(scenario)`)."""
+    q0 = initial_configuration(scenario) if q0 is None else q0
     builder = DiagramBuilder()
-    team, controller = add_controlled_team(
-        builder, scenario, object_weight_feedforward, collision=collision, visual=visual
-    )
-    q0 = team.plant.GetDefaultPositions()[team.q_indices]
+    station = builder.AddSystem(make_station(scenario, q0, meshcat=meshcat, collision=collision, visual=visual))
     source = builder.AddSystem(ConstantVectorSource(q0))
-    builder.Connect(source.get_output_port(), controller.get_input_port(1))
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer
-
-        MeshcatVisualizer.AddToBuilder(builder, team.scene_graph, meshcat)
-    return HoldDiagram(builder.Build(), team, controller, source)
+    builder.Connect(source.get_output_port(), station.GetInputPort("q_des"))
+    return HoldDiagram(builder.Build(), station, source)
 
 
 @dataclass
@@ -61,11 +50,12 @@ class HoldResult:
 def simulate_hold(scenario: Scenario, duration: float = 2.0, **kwargs) -> HoldResult:
     """Simulate the hold diagram for `duration` s and measure the object's drift from its start."""
     hd = build_hold_diagram(scenario, **kwargs)
-    plant = hd.team.plant
+    plant, obj = hd.station.plant, hd.station.team.object_body
     sim = Simulator(hd.diagram)
+    ApplySimulatorConfig(scenario.simulation.simulator, sim)
     ctx = sim.get_mutable_context()
     plant_ctx = plant.GetMyContextFromRoot(ctx)
-    p0 = plant.EvalBodyPoseInWorld(plant_ctx, hd.team.object_body).translation().copy()
+    p0 = plant.EvalBodyPoseInWorld(plant_ctx, obj).translation().copy()
     sim.Initialize()
     drift = []
     finite = True
@@ -76,7 +66,7 @@ def simulate_hold(scenario: Scenario, duration: float = 2.0, **kwargs) -> HoldRe
         if not np.all(np.isfinite(x)):
             finite = False
             break
-        drift.append(np.linalg.norm(plant.EvalBodyPoseInWorld(plant_ctx, hd.team.object_body).translation() - p0))
+        drift.append(np.linalg.norm(plant.EvalBodyPoseInWorld(plant_ctx, obj).translation() - p0))
     wall = time.perf_counter() - t0
     return HoldResult(
         duration_s=duration,

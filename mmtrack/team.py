@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 from pydrake.geometry import (
@@ -27,6 +26,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
+    ApplyMultibodyPlantConfig,
     CoulombFriction,
     MultibodyPlant,
     MultibodyPlantConfig,
@@ -44,6 +44,7 @@ from pydrake.solvers import Solve
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack import formation
+from mmtrack.control import gains
 from mmtrack.panda import ARM_JOINTS, Q_READY, Collision, Visual, add_panda
 from mmtrack.scenario import Obstacle, Scenario, ScenarioError
 
@@ -139,6 +140,13 @@ def obstacle_shape(obs: Obstacle) -> tuple[object, RigidTransform]:
     return Convex(_prism_mesh(obs)), RigidTransform()
 
 
+def new_plant(config: MultibodyPlantConfig) -> MultibodyPlant:
+    """A standalone plant (no SceneGraph) configured by `config` as `AddMultibodyPlant` configures the team's."""
+    plant = MultibodyPlant(config.time_step)
+    ApplyMultibodyPlantConfig(config, plant)
+    return plant
+
+
 def add_mobile_base(plant: MultibodyPlant, scenario: Scenario, model, i: int):
     """Planar x, y, yaw joints from the world to a cylinder base body; returns (joints, base body)."""
     spec = scenario.team.base
@@ -168,31 +176,38 @@ def _register_base_geometry(plant: MultibodyPlant, scenario: Scenario, base, vis
 
 
 def add_team(
-    builder: DiagramBuilder | None,
+    builder: DiagramBuilder,
     scenario: Scenario,
+    q0: np.ndarray,
+    *,
     collision: Collision = "mesh",
-    visual: Visual = "full",
-    with_object: bool = True,
-    grasp: bool = True,
-    time_step: float | None = None,
-    pd_gains: tuple[np.ndarray, np.ndarray] | None = None,
+    visual: Visual = "none",
+    plant_config: MultibodyPlantConfig | None = None,
 ) -> Team:
-    """Build the team plant (finalised) from a scenario.
+    """Add the team's plant (finalised) and its SceneGraph to `builder`; the caller builds the diagram.
 
-    The plant and its SceneGraph are added to `builder` (a new one when None: geometry
-    queries need the SceneGraph either way); the caller builds the diagram.
-    `collision` picks the robots' collision geometry (obstacles, object, floor and bases
-    always have theirs); `grasp` adds the rigid grasp (bushing or weld per the scenario).
-    `pd_gains` (K_p, K_v diagonals, 10 per robot in the paper's order) makes every actuator
-    a plant PD controller (discrete plants only; see `mmtrack.control`).
+    `q0` (10 N,): the robots' coordinates in the paper's order, usually `initial_configuration`;
+    they and the object's start pose become the plant's default positions. `collision` picks the
+    robots' collision geometry (obstacles, object, floor and bases always have theirs).
+    `plant_config` None is a kinematic model (a continuous plant without the grasp or actuator
+    gains) for kinematics and geometry; given, it is the physical team: that plant, the rigid
+    grasp of `team.grasp_model`, and, with `controller.pd_implementation: implicit`, the PD gains
+    as the actuators' controller gains (see `mmtrack.control`). `mmtrack.station` builds the
+    physical team; use it for simulation.
     """
-    if builder is None:
-        builder = DiagramBuilder()
-    dt = scenario.simulation.time_step if time_step is None else time_step
-    config = MultibodyPlantConfig(time_step=dt)
-    if dt > 0:
-        config.discrete_contact_approximation = "sap"
-    plant, scene_graph = AddMultibodyPlant(config, builder)
+    team = _build(builder, scenario, collision, visual, plant_config)
+    q = team.plant.GetDefaultPositions().copy()
+    q[team.q_indices] = np.asarray(q0, float)
+    team.plant.SetDefaultPositions(q)
+    return team
+
+
+def _build(builder: DiagramBuilder, scenario: Scenario, collision: Collision, visual: Visual,
+           plant_config: MultibodyPlantConfig | None) -> Team:
+    """The plant of `add_team`, its default positions the nominal formation with the arms at Q_READY."""
+    physical = plant_config is not None
+    plant, scene_graph = AddMultibodyPlant(plant_config if physical else MultibodyPlantConfig(time_step=0.0), builder)
+    pd_gains = gains(scenario.controller, scenario.team.n_robots) if physical and scenario.controller.pd_implementation == "implicit" else None
     robots_raw = []
     for i in range(scenario.team.n_robots):
         model = add_panda(plant, f"robot{i}", collision, visual)
@@ -206,23 +221,19 @@ def add_team(
         for j, effort in zip(joints, BASE_EFFORT):
             plant.AddJointActuator(f"{j.name()}_motor", j, effort)
         if pd_gains is not None:
-            kp, kv = (np.asarray(g, float)[10 * i : 10 * i + 10] for g in pd_gains)
+            kp, kv = (g[10 * i : 10 * i + 10] for g in pd_gains)
             names = [j.name() for j in joints] + list(ARM_JOINTS)
             for name, p, d in zip(names, kp, kv):
                 plant.GetJointActuatorByName(f"{name}_motor", model).set_controller_gains(PdControllerGains(p=p, d=d))
         robots_raw.append((model, joints, base))
 
-    obj = None
-    if with_object:
-        spec = scenario.object
-        obj_model = plant.AddModelInstance("object")
-        obj = plant.AddRigidBody(
-            "object", obj_model, SpatialInertia.SolidBoxWithMass(spec.mass, *spec.size)
-        )
-        shape = Box(*spec.size)
-        plant.RegisterCollisionGeometry(obj, RigidTransform(), shape, "object_collision", CoulombFriction(0.8, 0.6))
-        if visual != "none":
-            plant.RegisterVisualGeometry(obj, RigidTransform(), shape, "object_visual", list(OBJECT_RGBA))
+    spec = scenario.object
+    obj_model = plant.AddModelInstance("object")
+    obj = plant.AddRigidBody("object", obj_model, SpatialInertia.SolidBoxWithMass(spec.mass, *spec.size))
+    shape = Box(*spec.size)
+    plant.RegisterCollisionGeometry(obj, RigidTransform(), shape, "object_collision", CoulombFriction(0.8, 0.6))
+    if visual != "none":
+        plant.RegisterVisualGeometry(obj, RigidTransform(), shape, "object_visual", list(OBJECT_RGBA))
 
     obstacle_ids = []
     world = plant.world_body()
@@ -243,11 +254,14 @@ def add_team(
 
     X_OG = grasp_frames(scenario)
     hands = [plant.GetBodyByName("panda_hand_tcp", model) for model, _, _ in robots_raw]
-    if with_object and grasp:
-        if scenario.team.grasp_model == "bushing":
+    if physical and scenario.team.grasp_model == "weld":
+        for i, hand in enumerate(hands):
+            plant.AddWeldConstraint(hand, RigidTransform(), obj, X_OG[i])
+    else:
+        grasps = [plant.AddFrame(FixedOffsetFrame(f"grasp{i}", obj.body_frame(), X_OG[i])) for i in range(len(X_OG))]
+        if physical:
             b = scenario.team.bushing
-            for i, hand in enumerate(hands):
-                G = plant.AddFrame(FixedOffsetFrame(f"grasp{i}", obj.body_frame(), X_OG[i]))
+            for hand, G in zip(hands, grasps):
                 plant.AddForceElement(
                     LinearBushingRollPitchYaw(
                         hand.body_frame(),
@@ -258,18 +272,9 @@ def add_team(
                         [b.translational_damping] * 3,
                     )
                 )
-        else:
-            if dt <= 0:
-                raise ScenarioError("team.grasp_model", "the weld grasp needs a discrete plant (time_step > 0)")
-            for i, hand in enumerate(hands):
-                plant.AddWeldConstraint(hand, RigidTransform(), obj, X_OG[i])
-    elif with_object:
-        for i in range(len(X_OG)):
-            plant.AddFrame(FixedOffsetFrame(f"grasp{i}", obj.body_frame(), X_OG[i]))
 
     plant.Finalize()
-    if with_object:
-        _set_object_default_pose(plant, obj, scenario)
+    plant.SetDefaultFloatingBaseBodyPose(obj, X_WO_start(scenario))
 
     robots = []
     for i, (model, joints, base) in enumerate(robots_raw):
@@ -290,12 +295,14 @@ def add_team(
         )
     team = Team(scenario, plant, scene_graph, robots, obj, X_OG, obstacle_ids)
     _filter_collisions(team, floor_id)
-    set_default_configuration(team, initial_configuration(team))
+    q = plant.GetDefaultPositions().copy()
+    yaw_O = math.radians(scenario.object.yaw_deg)
+    b = formation.nominal_base_positions(scenario, np.array(scenario.object.start[:2]), yaw_O)
+    psi = formation.nominal_base_yaws(scenario, yaw_O)
+    for r in robots:
+        q[r.q_indices] = np.concatenate([[b[r.index, 0], b[r.index, 1], psi[r.index]], Q_READY])
+    plant.SetDefaultPositions(q)
     return team
-
-
-def _set_object_default_pose(plant: MultibodyPlant, obj, scenario: Scenario) -> None:
-    plant.SetDefaultFloatingBaseBodyPose(obj, X_WO_start(scenario))
 
 
 def X_WO_start(scenario: Scenario) -> RigidTransform:
@@ -320,22 +327,18 @@ def _filter_collisions(team: Team, floor_id) -> None:
     manager.Apply(decl)
 
 
-def initial_configuration(team: Team) -> np.ndarray:
-    """The consistent initial q of the whole plant: bases in the nominal formation around the
-    object's start, every TCP on its grasp frame (exact to 1e-6 m, 1e-5 rad).
+def initial_configuration(scenario: Scenario) -> np.ndarray:
+    """The consistent initial configuration q0 (10 N,): the robots' coordinates in the paper's
+    order with the bases in the nominal formation around the object's start and every TCP on
+    its grasp frame (exact to 1e-6 m, 1e-5 rad). Compute it once and pass it on (`add_team`,
+    the station, the IK).
 
     Raises ScenarioError naming `team.formation_radius` when a robot cannot reach its grasp.
     """
-    s = team.scenario
+    team = _build(DiagramBuilder(), scenario, "none", "none", None)
     plant = team.plant
-    X_WO = X_WO_start(s)
-    yaw_O = math.radians(s.object.yaw_deg)
-    b = formation.nominal_base_positions(s, np.array(s.object.start[:2]), yaw_O)
-    psi = formation.nominal_base_yaws(s, yaw_O)
+    X_WO = X_WO_start(scenario)
     q = plant.GetDefaultPositions().copy()
-    for r in team.robots:
-        q[r.q_indices[:3]] = [b[r.index, 0], b[r.index, 1], psi[r.index]]
-        q[r.q_indices[3:]] = Q_READY
     ik = InverseKinematics(plant, with_joint_limits=True)
     prog, qv = ik.prog(), ik.q()
     fixed = np.setdiff1d(np.arange(plant.num_positions()), np.concatenate([r.q_indices[3:] for r in team.robots]))
@@ -363,12 +366,7 @@ def initial_configuration(team: Team) -> np.ndarray:
                 f"(TCP error {err_p * 1000:.1f} mm, {math.degrees(err_R):.1f} deg); "
                 "change formation_radius, grasp_radius or base.height",
             )
-    return q_sol
-
-
-def set_default_configuration(team: Team, q: np.ndarray) -> None:
-    """Make `q` the plant's default positions (new contexts start there)."""
-    team.plant.SetDefaultPositions(q)
+    return q_sol[team.q_indices]
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,9 @@ from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sp
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
+from mmtrack.panda import Visual
 from mmtrack.scenario import Scenario
-from mmtrack.team import Team, add_team
+from mmtrack.team import Team, add_team, initial_configuration
 
 _MESHCAT: Meshcat | None = None
 
@@ -32,10 +33,12 @@ def show_points(meshcat: Meshcat, path: str, points_W: np.ndarray, radius: float
 class TeamView:
     """The world and the team in Meshcat, built once; `show(q)` publishes plant positions q."""
 
-    def __init__(self, scenario: Scenario, meshcat: Meshcat, visual: str = "coarse"):
+    def __init__(self, scenario: Scenario, meshcat: Meshcat, visual: Visual = "coarse", q0: np.ndarray | None = None):
+        """`q0`: the robots' default coordinates (default `team.initial_configuration(scenario)`)."""
         meshcat.Delete()
         builder = DiagramBuilder()
-        self.team = add_team(builder, scenario, collision="none", visual=visual)
+        q0 = initial_configuration(scenario) if q0 is None else q0
+        self.team = add_team(builder, scenario, q0, collision="none", visual=visual)
         MeshcatVisualizer.AddToBuilder(builder, self.team.scene_graph, meshcat)
         self._diagram = builder.Build()
         self._context = self._diagram.CreateDefaultContext()
@@ -48,7 +51,7 @@ class TeamView:
         self._diagram.ForcedPublish(self._context)
 
 
-def show_team(scenario: Scenario, meshcat: Meshcat, q: np.ndarray | None = None, visual: str = "coarse") -> Team:
+def show_team(scenario: Scenario, meshcat: Meshcat, q: np.ndarray | None = None, visual: Visual = "coarse") -> Team:
     """Show the world and the team (at `q`, default the consistent initial configuration) in Meshcat."""
     view = TeamView(scenario, meshcat, visual)
     view.show(q)

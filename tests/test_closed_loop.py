@@ -13,6 +13,7 @@ import pytest
 from mmtrack.cli import main
 from mmtrack.closed_loop import IKPipeline, simulate_closed_loop
 from mmtrack.plan import plan_offline
+from mmtrack.team import initial_configuration
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SUMMARY_KEYS = {
@@ -56,11 +57,7 @@ def test_run_quick_in_full(tmp_path):
 
 def test_pipelined_ik_equals_sequential(quick, quick_plan):
     samples = quick_plan.samples()
-    from mmtrack.team import add_team
-    from pydrake.systems.framework import DiagramBuilder
-
-    team = add_team(DiagramBuilder(), quick, collision="none", visual="none")
-    q0 = team.plant.GetDefaultPositions()[team.q_indices]
+    q0 = initial_configuration(quick)
     with IKPipeline(quick, samples, q0, 6, workers=0) as a, IKPipeline(quick, samples, q0, 6, workers=1) as b:
         for k in range(6):
             # The same solves; not always to the bit: SNOPT calls earlier in this process (other

@@ -6,18 +6,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from mmtrack.arm import make_arm, paper_law, sample_initial_states, simulate_arm
+from mmtrack.control import PdGravityLaw
 from mmtrack.lyapunov import (
-    PdGravityLaw,
     check_lyapunov,
     convergence_rate,
     iss_sweep,
     linearise,
     lyapunov_series,
-    make_arm,
     multirate_study,
-    paper_law,
-    sample_initial_states,
-    simulate_arm,
     team_multirate_study,
     team_sag_study,
 )

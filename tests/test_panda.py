@@ -151,8 +151,9 @@ def test_loads_with_network_unreachable(tmp_path):
             pass
         from pydrake.systems.framework import DiagramBuilder
         from mmtrack.scenario import load_scenario
-        from mmtrack.team import add_team
-        team = add_team(DiagramBuilder(), load_scenario("data/quick.yaml"), collision="mesh", visual="full")
+        from mmtrack.team import add_team, initial_configuration
+        s = load_scenario("data/quick.yaml")
+        team = add_team(DiagramBuilder(), s, initial_configuration(s), collision="mesh", visual="full")
         print("ok", team.plant.num_positions())
         """
     )

@@ -5,9 +5,8 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
-from mmtrack.scenario import ScenarioError
 from mmtrack.simulation import simulate_hold
-from mmtrack.team import X_WO_start, add_team
+from mmtrack.team import X_WO_start, add_team, initial_configuration
 
 
 def with_n(s, n):
@@ -17,7 +16,7 @@ def with_n(s, n):
 @pytest.mark.parametrize("n", [2, 3, 4])
 def test_team_builds_with_hands_on_grasps(quick, n):
     s = with_n(quick, n)
-    team = add_team(DiagramBuilder(), s, collision="box", visual="none")
+    team = add_team(DiagramBuilder(), s, initial_configuration(s), collision="box")
     plant = team.plant
     assert plant.num_positions() == 10 * n + 7 and plant.num_actuators() == 10 * n
     ctx = plant.CreateDefaultContext()
@@ -51,11 +50,5 @@ def test_weld_grasp_alternative_holds(quick):
 
 def test_object_weight_feedforward_removes_sag(quick):
     plain = simulate_hold(quick, 0.5)
-    ff = simulate_hold(quick, 0.5, object_weight_feedforward=True)
+    ff = simulate_hold(dataclasses.replace(quick, controller=dataclasses.replace(quick.controller, object_weight_feedforward=True)), 0.5)
     assert ff.object_drift_final_m < 0.3 * plain.object_drift_final_m
-
-
-def test_weld_needs_discrete_plant(quick):
-    s = dataclasses.replace(quick, team=dataclasses.replace(quick.team, grasp_model="weld"))
-    with pytest.raises(ScenarioError, match="discrete plant"):
-        add_team(DiagramBuilder(), s, time_step=0.0)
