@@ -32,7 +32,7 @@ from mmtrack.smoothing import (
     smoothed_robustness,
 )
 from mmtrack.stl import DenseRobustness, Formula
-from mmtrack.stl_parser import scenario_clearance, task_formula
+from mmtrack.stl_parser import task_formula
 
 CSV_RATE_HZ = 10.0
 
@@ -70,7 +70,7 @@ class PlanResult:
             "maps2_samples": int(len(self.maps2.times)),
             "smoothing_sigma": self.smoothed.sigma,
             "smoothing_dt_s": self.smoothed.dt,
-            "min_clearance_m": float(scenario_clearance(self.scenario)(sample_trajectory(traj, t)).min()),
+            "min_clearance_m": float(self.scenario.clearance(sample_trajectory(traj, t)).min()),
             "max_object_speed_m_s": float(speed.max()),
             "horizon_s": float(traj.end_time()),
         }

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
@@ -21,6 +22,7 @@ from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, model_vali
 from pydantic.dataclasses import dataclass
 
 from mmtrack.geometry import (
+    PrismClearance,
     box_footprint,
     counter_clockwise,
     polygon_problem,
@@ -295,12 +297,11 @@ class Scenario:
     controller: ControllerParams = field(default_factory=ControllerParams)
     simulation: SimulationParams = field(default_factory=SimulationParams)
 
-    def clearance(self, p_W: np.ndarray) -> np.ndarray:
-        """Signed distance (m) from world points (..., 3) to the nearest obstacle (inf if none)."""
-        p = np.asarray(p_W, float)
-        if not self.obstacles:
-            return np.full(p.shape[:-1], np.inf)
-        return np.min([o.signed_distance(p) for o in self.obstacles], axis=0)
+    @cached_property
+    def clearance(self) -> PrismClearance:
+        """`clearance(p_W (..., 3)) -> (...,)`: signed distance (m) from world points to the nearest
+        obstacle, negative inside, inf if none; built once per scenario (the planners call it often)."""
+        return PrismClearance([o.footprint for o in self.obstacles], [o.height for o in self.obstacles])
 
 
 _ADAPTER = TypeAdapter(Scenario)

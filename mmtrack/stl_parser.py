@@ -313,44 +313,10 @@ def parse_formula(text: str, constants: dict[str, float] | None = None, clearanc
 # ---------------------------------------------------------------- scenario tasks
 
 
-def scenario_clearance(scenario: Scenario) -> ClearanceFn:
-    """`Scenario.clearance` batched over all obstacles at once (same values; the planners call it
-    thousands of times on a few points, where a Python loop over the obstacles dominates).
-
-    Per obstacle: the planar signed distance to its convex footprint (negative inside), then the
-    vertical prism [0, height] combined as in `mmtrack.geometry.signed_distance_prism`.
-    """
-    if not scenario.obstacles:
-        return lambda p_W: np.full(np.asarray(p_W).shape[:-1], np.inf)
-    feet = [o.footprint for o in scenario.obstacles]
-    a = np.concatenate(feet)  # edge starts (E, 2)
-    b = np.concatenate([np.roll(f, -1, axis=0) for f in feet])
-    ab = b - a
-    normal = np.stack([ab[:, 1], -ab[:, 0]], axis=1) / np.linalg.norm(ab, axis=1)[:, None]
-    first = np.cumsum([0] + [len(f) for f in feet[:-1]])  # each obstacle's first edge
-    height = np.array([o.height for o in scenario.obstacles])
-
-    def clearance(p_W: np.ndarray) -> np.ndarray:
-        p = np.asarray(p_W, float)
-        q = p.reshape(-1, 3)
-        rel = q[:, None, :2] - a  # (N, E, 2)
-        u = np.clip(np.einsum("nek,ek->ne", rel, ab) / np.einsum("ek,ek->e", ab, ab), 0.0, 1.0)
-        edge_dist = np.linalg.norm(rel - u[..., None] * ab, axis=-1)
-        dist = np.minimum.reduceat(edge_dist, first, axis=1)
-        inside = np.maximum.reduceat(np.einsum("nek,ek->ne", rel, normal), first, axis=1) <= 0.0
-        d_xy = np.where(inside, -dist, dist)  # (N, M)
-        d_z = np.maximum(q[:, 2:3] - height, -q[:, 2:3])
-        outside = np.hypot(np.maximum(d_xy, 0.0), np.maximum(d_z, 0.0))
-        d = outside + np.minimum(np.maximum(d_xy, d_z), 0.0)
-        return d.min(axis=1).reshape(p.shape[:-1])
-
-    return clearance
-
-
 def task_formula(scenario: Scenario) -> Formula:
     """The scenario's task phi, parsed; ScenarioError("task.formula", "line L, column C: ...") if bad."""
     try:
-        return parse_formula(scenario.task.formula, scenario.task.constants, scenario_clearance(scenario))
+        return parse_formula(scenario.task.formula, scenario.task.constants, scenario.clearance)
     except (ParseError, STLError) as e:
         raise ScenarioError("task.formula", str(e)) from None
 
@@ -367,13 +333,12 @@ def check_task(scenario: Scenario) -> list[str]:
     if phi.horizon > task.horizon + 1e-9:
         raise ScenarioError("task.horizon", f"the formula looks {_fmt(phi.horizon)} s ahead, beyond the horizon {_fmt(task.horizon)} s")
     wps = waypoints(phi)
-    clearance = scenario_clearance(scenario)
     (x0, x1), (y0, y1) = scenario.workspace.x, scenario.workspace.y
     for w in wps:
         c = np.array(w.center)
         if not (x0 <= c[0] <= x1 and y0 <= c[1] <= y1):
             raise ScenarioError("task.formula", f"waypoint {list(w.center)} of {w.text} is outside the workspace")
-        if clearance(c[None])[0] < 0:
+        if scenario.clearance(c[None])[0] < 0:
             raise ScenarioError("task.formula", f"waypoint {list(w.center)} of {w.text} is inside an obstacle")
     start = Waypoint(tuple(scenario.object.start), 0.0, 0.0, 0.0, True, "the object start")
     tightest = (0.0, "")

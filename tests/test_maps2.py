@@ -10,7 +10,7 @@ import pytest
 from mmtrack.maps2 import Maps2Error, _project_balls, compile_tasks, plan_maps2
 from mmtrack.scenario import load_scenario
 from mmtrack.stl import robustness
-from mmtrack.stl_parser import parse_formula, scenario_clearance, task_formula
+from mmtrack.stl_parser import parse_formula, task_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 
@@ -21,7 +21,7 @@ def check_plan(s, phi, result):
     t = np.arange(0.0, s.task.horizon + 1e-9, 0.01)
     x = result.p_WO(t)
     assert robustness(phi, t, x) > 0
-    assert scenario_clearance(s)(x).min() > 0.5  # phi's own clearance requirement
+    assert s.clearance(x).min() > 0.5  # phi's own clearance requirement
     speed = np.linalg.norm(np.diff(result.positions, axis=0), axis=1) / np.diff(result.times)
     assert speed.max() <= s.task.max_object_speed
     assert result.times[0] == 0 and np.allclose(result.positions[0], s.object.start)

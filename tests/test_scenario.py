@@ -1,8 +1,10 @@
 """Scenario files: the shipped ones load; every kind of bad input is one line naming the field (exit 2)."""
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -29,6 +31,35 @@ def test_paper_world_matches_the_paper(paper):
     assert "G[0,250](clearance >= 0.5)" in paper.task.formula
     names = {o.name for o in paper.obstacles}
     assert {"square_top", "triangle_left", "trapezoid_top", "roundabout"} <= names
+
+
+def test_clearance_is_the_nearest_obstacle_prism(paper, quick):
+    """`Scenario.clearance` (all edges at once) equals the minimum over the obstacles' own signed
+    distances, on random points, points inside every obstacle and points above them."""
+    rng = np.random.default_rng(2)
+    for s in (paper, quick):
+        (x0, x1), (y0, y1) = s.workspace.x, s.workspace.y
+        inside, above = [], []
+        for o in s.obstacles:
+            xy = rng.dirichlet(np.ones(len(o.footprint)), 200) @ o.footprint  # convex combinations of the corners
+            inside.append(np.column_stack([xy, rng.uniform(0.0, o.height, 200)]))
+            above.append(np.column_stack([xy, o.height + rng.uniform(0.0, 1.0, 200)]))
+        inside, above = np.concatenate(inside), np.concatenate(above)
+        spread = rng.uniform([x0, y0, -0.5], [x1, y1, 2.5], (4000, 3))
+        for p in (inside, above, spread):
+            np.testing.assert_allclose(s.clearance(p), np.min([o.signed_distance(p) for o in s.obstacles], axis=0),
+                                       rtol=0, atol=1e-12)
+        assert s.clearance(inside).max() < 0 and s.clearance(above).min() > 0
+        assert s.clearance(spread.reshape(40, 100, 3)).shape == (40, 100) and s.clearance(spread[0]).shape == ()
+        assert s.clearance is s.clearance  # built once per scenario
+
+
+def test_clearance_follows_the_scenario_it_belongs_to(quick):
+    p = np.array([[0.0, 1.5, 0.6], [3.0, -3.0, 0.6]])
+    assert quick.clearance(p)[0] < 0
+    empty = dataclasses.replace(quick, obstacles=[])
+    assert np.all(empty.clearance(p) == np.inf) and empty.clearance(p[0]).shape == ()
+    assert quick.clearance(p)[0] < 0
 
 
 def _edit(path_keys, value):

@@ -9,7 +9,7 @@ import pytest
 
 from mmtrack.scenario import ScenarioError, load_scenario
 from mmtrack.stl import And, Always, Eventually, Until, conjuncts, predicates, robustness, waypoints
-from mmtrack.stl_parser import ParseError, check_task, parse_formula, scenario_clearance, task_formula
+from mmtrack.stl_parser import ParseError, check_task, parse_formula, task_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 CONSTANTS = {"eps": 0.25, "r": 2.0}
@@ -78,22 +78,15 @@ def test_error_positions(text, line, column, fragment):
 
 def test_gradients_match_finite_differences():
     s = load_scenario(DATA / "paper.yaml")
-    cl = scenario_clearance(s)
     texts = ["norm(p - [1, 2, 0.6]) <= eps", "abs(x - 2 * y) / (1 + z * z) >= sqrt(x * x + 1)",
              "clearance >= 0.5", "norm(p / r + [x, 0, 1]) * y <= 3"]
     rng = np.random.default_rng(1)
     x = rng.uniform([-6, -6, 0.3], [6, 6, 0.9], (50, 3))
     t = np.zeros(50)
     for text in texts:
-        pred = parse_formula(text, CONSTANTS, cl)
+        pred = parse_formula(text, CONSTANTS, s.clearance)
         fd = np.stack([(pred.fn(x + h, t) - pred.fn(x - h, t)) / 2e-6 for h in np.eye(3) * 1e-6], axis=1)
         np.testing.assert_allclose(pred.grad(x, t), fd, atol=1e-4, err_msg=text)
-
-
-def test_batched_clearance_equals_scenario_clearance():
-    s = load_scenario(DATA / "paper.yaml")
-    p = np.random.default_rng(2).uniform([-10, -10, -0.5], [10, 10, 2.0], (4000, 3))
-    np.testing.assert_allclose(scenario_clearance(s)(p), s.clearance(p), atol=1e-12)
 
 
 def test_paper_phi_parses_with_its_waypoints():
