@@ -17,7 +17,7 @@ from mmtrack.maps2 import Maps2Error, plan_maps2
 from mmtrack.plan import maps2_samples_to_horizon
 from mmtrack.scenario import load_scenario
 from mmtrack.smoothing import smooth_samples, smoothed_robustness
-from mmtrack.stl_parser import task_formula
+from mmtrack.task import task_formula
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -21,7 +21,7 @@ from mmtrack.closed_loop import ClosedLoopResult
 from mmtrack.plan import PlanSamples
 from mmtrack.plotting import plot_world
 from mmtrack.scenario import Scenario
-from mmtrack.stl_parser import task_formula
+from mmtrack.task import task_formula
 from mmtrack.team import Team, add_team, nearest_pairs
 
 DISTANCE_HORIZON = 1.0  # m: pairs farther apart than this are reported as ">= 1 m"

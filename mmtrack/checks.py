@@ -5,7 +5,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.scenario import Scenario, ScenarioError
-from mmtrack.stl_parser import check_task
+from mmtrack.task import check_task
 from mmtrack.team import add_team, base_distances, nearest_pairs
 
 

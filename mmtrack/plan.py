@@ -32,7 +32,7 @@ from mmtrack.smoothing import (
     smoothed_robustness,
 )
 from mmtrack.stl import DenseRobustness, Formula
-from mmtrack.stl_parser import task_formula
+from mmtrack.task import task_formula
 
 CSV_RATE_HZ = 10.0
 

@@ -10,7 +10,8 @@ import pytest
 from mmtrack.maps2 import Maps2Error, _project_balls, compile_tasks, plan_maps2
 from mmtrack.scenario import load_scenario
 from mmtrack.stl import robustness
-from mmtrack.stl_parser import parse_formula, task_formula
+from mmtrack.stl_parser import parse_formula
+from mmtrack.task import task_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 

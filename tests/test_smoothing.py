@@ -19,7 +19,8 @@ from mmtrack.smoothing import (
     smoothed_robustness,
     subdivide,
 )
-from mmtrack.stl_parser import parse_formula, task_formula
+from mmtrack.stl_parser import parse_formula
+from mmtrack.task import task_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 

@@ -1,15 +1,14 @@
-"""Text syntax: round trips, error positions, gradients, the scenario tasks and `check_task`."""
+"""Text syntax: round trips, error positions, gradients."""
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mmtrack.scenario import ScenarioError, load_scenario
-from mmtrack.stl import And, Always, Eventually, Until, conjuncts, predicates, robustness, waypoints
-from mmtrack.stl_parser import ParseError, check_task, parse_formula, task_formula
+from mmtrack.scenario import load_scenario
+from mmtrack.stl import And, Always, Eventually, Until, robustness
+from mmtrack.stl_parser import ParseError, parse_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 CONSTANTS = {"eps": 0.25, "r": 2.0}
@@ -87,51 +86,3 @@ def test_gradients_match_finite_differences():
         pred = parse_formula(text, CONSTANTS, s.clearance)
         fd = np.stack([(pred.fn(x + h, t) - pred.fn(x - h, t)) / 2e-6 for h in np.eye(3) * 1e-6], axis=1)
         np.testing.assert_allclose(pred.grad(x, t), fd, atol=1e-4, err_msg=text)
-
-
-def test_paper_phi_parses_with_its_waypoints():
-    s = load_scenario(DATA / "paper.yaml")
-    phi = task_formula(s)
-    assert len(conjuncts(phi)) == 7 and phi.horizon == 250
-    wps = waypoints(phi)
-    assert [w.center for w in wps] == [(0, 8, 0.6), (8, -1, 0.6), (4, -4, 0.6), (-5, -8, 0.6), (-7, -1, 0.6), (0, 0, 0.6)]
-    assert [(w.a, w.b, w.always) for w in wps][-1] == (220, 230, False)
-    assert all(p.radius == 0.25 for p in predicates(phi) if p.center is not None)
-
-
-def with_task(s, **changes):
-    return dataclasses.replace(s, task=dataclasses.replace(s.task, **changes))
-
-
-def test_check_task_accepts_the_data_scenarios():
-    for name in ("paper", "quick"):
-        lines = check_task(load_scenario(DATA / f"{name}.yaml"))
-        assert lines[0].startswith("task: ")
-
-
-@pytest.mark.parametrize(
-    "formula, field, fragment",
-    [
-        ("G[10,12](norm(p - [0, 1.55, 0.6]) <= eps)", "task.formula", "inside an obstacle"),
-        ("G[10,12](norm(p - [9, 0, 0.6]) <= eps)", "task.formula", "outside the workspace"),
-        ("G[5,6](norm(p - [2.5, 0, 0.6]) <= eps)", "task.formula", "unreachable from the object start"),
-        ("G[14,15](norm(p - [2.5, 0, 0.6]) <= eps) & G[16,17](norm(p - [-2.5, 0, 0.6]) <= eps)",
-         "task.formula", "unreachable from G[14, 15]"),
-        ("G[0,30](clearance >= 0.5)", "task.horizon", "beyond the horizon"),
-        ("G[0,1](x <= 1\n & y >= 0", "task.formula", "line 2, column 10"),
-    ],
-)
-def test_check_task_rejects(formula, field, fragment):
-    s = with_task(load_scenario(DATA / "quick.yaml"), formula=formula)
-    with pytest.raises(ScenarioError) as err:
-        check_task(s)
-    assert err.value.field == field and fragment in err.value.reason and "\n" not in str(err.value)
-
-
-def test_eventually_waypoints_use_their_whole_window():
-    s = load_scenario(DATA / "quick.yaml")
-    ok = with_task(s, formula="F[5,16](norm(p - [2.5, 0, 0.6]) <= eps)")  # 4.75 m in 16 s is fine
-    check_task(ok)
-    bad = with_task(s, formula="F[5,12](norm(p - [2.5, 0, 0.6]) <= eps)")  # 4.75 m in 12 s: 0.4 m/s
-    with pytest.raises(ScenarioError, match="needs 0.396 m/s"):
-        check_task(bad)

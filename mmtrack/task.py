@@ -1,0 +1,61 @@
+"""The scenario's STL task: its formula parsed against the world, and the checks of `mmtrack check`."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mmtrack.scenario import Scenario, ScenarioError
+from mmtrack.stl import Formula, STLError, Waypoint, _fmt, waypoints
+from mmtrack.stl_parser import ParseError, parse_formula
+
+
+def task_formula(scenario: Scenario) -> Formula:
+    """The scenario's task phi, parsed; ScenarioError("task.formula", "line L, column C: ...") if bad."""
+    try:
+        return parse_formula(scenario.task.formula, scenario.task.constants, scenario.clearance)
+    except (ParseError, STLError) as e:
+        raise ScenarioError("task.formula", str(e)) from None
+
+
+def check_task(scenario: Scenario) -> list[str]:
+    """Parse the task and check its waypoints (centres of reach predicates); summary lines.
+
+    Rejects (ScenarioError) a waypoint outside the workspace or inside an obstacle, and one that
+    the object cannot reach in its time window at `task.max_object_speed` along a straight line
+    (a necessary condition) from the start or from another waypoint.
+    """
+    phi = task_formula(scenario)
+    task = scenario.task
+    if phi.horizon > task.horizon + 1e-9:
+        raise ScenarioError("task.horizon", f"the formula looks {_fmt(phi.horizon)} s ahead, beyond the horizon {_fmt(task.horizon)} s")
+    wps = waypoints(phi)
+    (x0, x1), (y0, y1) = scenario.workspace.x, scenario.workspace.y
+    for w in wps:
+        c = np.array(w.center)
+        if not (x0 <= c[0] <= x1 and y0 <= c[1] <= y1):
+            raise ScenarioError("task.formula", f"waypoint {list(w.center)} of {w.text} is outside the workspace")
+        if scenario.clearance(c[None])[0] < 0:
+            raise ScenarioError("task.formula", f"waypoint {list(w.center)} of {w.text} is inside an obstacle")
+    start = Waypoint(tuple(scenario.object.start), 0.0, 0.0, 0.0, True, "the object start")
+    tightest = (0.0, "")
+    points = [start] + wps
+    for i, wi in enumerate(points):
+        for wj in points[i + 1 :]:
+            gap = float(np.linalg.norm(np.subtract(wi.center, wj.center))) - wi.radius - wj.radius
+            if gap <= 0:
+                continue
+            slack = wi.time_slack(wj)
+            speed = math.inf if slack <= 0 else gap / slack
+            if speed > task.max_object_speed:
+                raise ScenarioError(
+                    "task.formula",
+                    f"waypoint {list(wj.center)} of {wj.text} is unreachable from {wi.text}: "
+                    f"needs {speed:.3g} m/s > max_object_speed {task.max_object_speed:g} m/s",
+                )
+            if speed > tightest[0]:
+                tightest = (speed, f"{wi.text} -> {wj.text}")
+    lines = [f"task: {len(wps)} waypoint{'s' if len(wps) != 1 else ''}, formula horizon {_fmt(phi.horizon)} s (task horizon {_fmt(task.horizon)} s)"]
+    if tightest[1]:
+        lines.append(f"task: tightest straight-line speed {tightest[0]:.3g} m/s of {task.max_object_speed:g} ({tightest[1]})")
+    return lines
