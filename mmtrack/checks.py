@@ -1,7 +1,6 @@
 """`mmtrack check`: validate a scenario's world and team beyond what the file format checks."""
 from __future__ import annotations
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.scenario import Scenario, ScenarioError

@@ -1,11 +1,16 @@
 """The exercise checkers: a correct solution passes, the placeholder is 'not implemented yet',
 and typical mistakes fail with a message that names the mistake."""
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from mmtrack import exercises as ex
+from mmtrack.exercises.grader import main
+from mmtrack.exercises.report import MAX_MESSAGES
+from mmtrack.exercises.until_robustness import until_reference
 
 G = 9.81
 
@@ -142,14 +147,14 @@ def test_messages_are_capped_and_deterministic():
     wrong = lambda *a: until_robustness(*a) + 0.1  # noqa: E731
     first, again = ex.check_until_robustness(wrong), ex.check_until_robustness(wrong)
     assert first == again
-    assert len(first.messages) == ex.MAX_MESSAGES + 1 and first.messages[-1].startswith("... and ")
+    assert len(first.messages) == MAX_MESSAGES + 1 and first.messages[-1].startswith("... and ")
 
 
 def test_until_reference_is_the_library():
     rng = np.random.default_rng(3)
     t = np.sort(np.concatenate([[0.0, 0.5, 1.5, 2.0], rng.uniform(0, 2, 30)]))
     r1, r2 = rng.normal(size=len(t)), rng.normal(size=len(t))
-    assert ex._until_reference(t, r1, r2, 0.5, 1.5) == pytest.approx(until_robustness(t, r1, r2, 0.5, 1.5), abs=1e-12)
+    assert until_reference(t, r1, r2, 0.5, 1.5) == pytest.approx(until_robustness(t, r1, r2, 0.5, 1.5), abs=1e-12)
 
 
 def test_command_line_grades_files_and_notebook_cells(tmp_path, capsys):
@@ -157,8 +162,8 @@ def test_command_line_grades_files_and_notebook_cells(tmp_path, capsys):
     good.write_text("import numpy as np\n\ndef superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))\n")
     bad = tmp_path / "bad.py"
     bad.write_text("def superellipse(b, c, a):\n    return 0.0\n")
-    assert ex.main([str(good)]) == 0
-    assert ex.main([str(good), str(bad)]) == 1
+    assert main([str(good)]) == 0
+    assert main([str(good), str(bad)]) == 1
     out = capsys.readouterr().out
     assert "good.py [03 superellipse] PASSED" in out and "bad.py [03 superellipse] NOT YET RIGHT" in out
     nb = tmp_path / "nb.ipynb"
@@ -167,4 +172,18 @@ def test_command_line_grades_files_and_notebook_cells(tmp_path, capsys):
         + good.read_text().replace("\n", "\\n")
         + '"]}, {"cell_type": "code", "metadata": {}, "source": ["raise SystemExit"]}]}'
     )
-    assert ex.main([str(nb)]) == 0
+    assert main([str(nb)]) == 0
+
+
+def test_python_m_mmtrack_exercises_grades_in_a_real_process(tmp_path):
+    good = tmp_path / "good.py"
+    good.write_text("import numpy as np\n\ndef hermite_basis(s):\n"
+                    "    return [2 * s**3 - 3 * s**2 + 1, -2 * s**3 + 3 * s**2, s**3 - 2 * s**2 + s, s**3 - s**2]\n")
+    none = tmp_path / "none.py"
+    none.write_text("x = 1\n")
+    run = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "good.py", "none.py"],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert run.returncode == 1, run.stderr
+    assert "good.py [02 hermite_basis] PASSED" in run.stdout and "none.py: defines none of formation_bases" in run.stdout
+    ok = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "good.py"], cwd=tmp_path, capture_output=True, text=True)
+    assert ok.returncode == 0 and "Traceback" not in ok.stderr

@@ -1,0 +1,48 @@
+"""Course exercises: one per stage notebook, each with a checker that tests behaviour.
+
+A student writes a function in the notebook's exercise cell; `check_<name>(fn)` calls it on
+seeded random inputs and edge cases, compares it with the library (or the paper's formula),
+and returns a `CheckResult` that says in plain words what is wrong. A checker never raises on a
+wrong answer: a placeholder that raises `NotImplementedError` gives "not implemented yet",
+any other exception is reported with the input that caused it.
+
+| notebook | the student writes          | checker                       | compared with                      |
+|----------|-----------------------------|-------------------------------|------------------------------------|
+| 00       | `formation_bases`           | `check_formation_bases`       | `mmtrack.formation`                |
+| 01       | `until_robustness`          | `check_until_robustness`      | `mmtrack.stl` (Until)              |
+| 02       | `hermite_basis`             | `check_hermite_basis`         | `mmtrack.smoothing.hermite` (Drake)|
+| 03       | `superellipse`              | `check_superellipse`          | `mmtrack.footprint.SuperEllipse`   |
+| 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
+| 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.lyapunov` (simulated)     |
+| 06       | `held_target`               | `check_zero_order_hold`       | the paper's hold on [t_k, t_k+1)   |
+
+Each checker lives in the module named after the student's function (e.g.
+`mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report`; `registry` lists them.
+Grading outside the notebook (`grader`): `python -m mmtrack.exercises FILE...` runs the checkers on
+the functions defined in .py files, or in the cells tagged `exercise` of notebooks.
+"""
+from mmtrack.exercises.collision_potential import check_collision_potential
+from mmtrack.exercises.formation_bases import check_formation_bases
+from mmtrack.exercises.held_target import check_zero_order_hold, held_reference
+from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.payload_pd_law import check_pd_law, tcp_jacobian
+from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
+from mmtrack.exercises.report import CheckResult
+from mmtrack.exercises.superellipse import check_superellipse
+from mmtrack.exercises.until_robustness import check_until_robustness
+
+__all__ = [
+    "EXERCISES",
+    "EXERCISE_TAG",
+    "CheckResult",
+    "Exercise",
+    "check_collision_potential",
+    "check_formation_bases",
+    "check_hermite_basis",
+    "check_pd_law",
+    "check_superellipse",
+    "check_until_robustness",
+    "check_zero_order_hold",
+    "held_reference",
+    "tcp_jacobian",
+]

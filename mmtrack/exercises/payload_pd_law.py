@@ -1,0 +1,119 @@
+"""Notebook 05's exercise: PD + gravity compensation with a payload feed-forward, checked on
+torques at random states and in a simulated payload hold (`mmtrack.lyapunov`)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from mmtrack.exercises.report import Report, Stop, call_student, checker, fmt, student_array
+
+GRAVITY = 9.81  # m/s^2, Drake's default
+
+
+def tcp_jacobian(plant, context) -> np.ndarray:
+    """J_E (3, nv): translational Jacobian of the Panda's TCP (0.1034 m along the hand's z) in the
+    world frame, for the single-arm plant of `mmtrack.lyapunov` (given to the student)."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from mmtrack.panda import HAND_BODY, p_HE
+
+    W = plant.world_frame()
+    return plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, plant.GetFrameByName(HAND_BODY), p_HE, W, W)
+
+
+@dataclass
+class _StudentLaw:
+    """The student's `fn(plant, context, q_des, kp, kv, payload_kg)` as a `mmtrack.lyapunov.ControlLaw`."""
+
+    fn: Callable
+    kp: np.ndarray
+    kv: np.ndarray
+    payload_kg: float
+
+    def __call__(self, plant, context, q_des: np.ndarray) -> np.ndarray:
+        return np.asarray(self.fn(plant, context, q_des, self.kp, self.kv, self.payload_kg), float)
+
+
+@checker("PD + gravity law with a payload feed-forward")
+def check_pd_law(fn: Callable, report: Report, rng: np.random.Generator) -> None:
+    """`fn(plant, context, q_des, kp, kv, payload_kg) -> tau (7,)` for the fixed-base Panda of
+    `mmtrack.lyapunov`: tau = -K_p (q - q_des) - K_v qdot + g(q) + J_E(q)^T (0, 0, m g), which
+    holds a payload of m kg at the TCP with no static error."""
+    from mmtrack import lyapunov as ly
+    from mmtrack.notebook import scenario_path
+    from mmtrack.scenario import load_scenario
+
+    arm = ly.make_arm(load_scenario(scenario_path("quick")), mobile=False, time_step=1e-3)
+    plant, ctx = arm.plant, arm.context
+    law = ly.paper_law(arm)
+    kp, kv, m = law.kp, law.kv, 2.0
+    f = np.array([0.0, 0.0, m * GRAVITY])
+    parts = {"P": [], "D": [], "gravity": [], "feed-forward": []}
+    got, want = [], []
+    for _ in range(12):
+        q = arm.q_nominal + rng.uniform(-0.3, 0.3, arm.n)
+        v, q_des = rng.uniform(-0.5, 0.5, arm.n), arm.q_nominal + rng.uniform(-0.2, 0.2, arm.n)
+        arm.set_state(q, v)
+        described = f"q={fmt(q)}, qdot={fmt(v)}, q_des={fmt(q_des)}, payload_kg={m}"
+        got.append(student_array(call_student(fn, (plant, ctx, q_des.copy(), kp.copy(), kv.copy(), m), described), (arm.n,), described))
+        arm.set_state(q, v)  # whatever the student did to the context
+        pieces = {"P": -kp * (q - q_des), "D": -kv * v, "gravity": -plant.CalcGravityGeneralizedForces(ctx),
+                  "feed-forward": tcp_jacobian(plant, ctx).T @ f}
+        for name, value in pieces.items():
+            parts[name].append(value)
+        want.append(sum(pieces.values()))
+    got, want = np.concatenate(got), np.concatenate(want)
+    report.checks += 1
+    if not np.allclose(got, want, rtol=1e-6, atol=1e-6):
+        _explain_torques(report, got - want, {k: np.concatenate(v) for k, v in parts.items()})
+    _payload_settles(fn, report, arm, law, m, f)
+
+
+_TERMS = {
+    "P": "the P term -K_p (q - q_des)",
+    "D": "the D term -K_v qdot",
+    "gravity": "the gravity compensation g(q) = -CalcGravityGeneralizedForces",
+    "feed-forward": "the payload feed-forward J_E^T (0, 0, m g)",
+}
+
+
+def _explain_torques(report: Report, error: np.ndarray, parts: dict[str, np.ndarray]) -> None:
+    """Explain tau_student - tau_expected as multiples of the law's four terms, or say by how much it is off."""
+    A = np.stack(list(parts.values()), axis=1)
+    c, *_ = np.linalg.lstsq(A, error, rcond=None)
+    if np.linalg.norm(A @ c - error) > 1e-6 * max(1.0, np.linalg.norm(error)):
+        report.fail(f"your torques differ from the expected law by up to {np.max(np.abs(error)):.4g} N*m in a way that is not "
+                    "just a missing or mis-scaled term: compare each term with the formula")
+        return
+    for (name, ci) in zip(parts, c):
+        if abs(ci) < 1e-6:
+            continue
+        if abs(ci + 1) < 1e-6:
+            report.fail(f"{_TERMS[name]} is missing")
+        elif abs(ci + 2) < 1e-6:
+            report.fail(f"{_TERMS[name]} has the wrong sign")
+        else:
+            report.fail(f"{_TERMS[name]} is {1 + ci:.4g} times what it should be")
+
+
+def _payload_settles(fn: Callable, report: Report, arm, law, m: float, f: np.ndarray) -> None:
+    """Simulate the arm holding the payload (its weight as the constant disturbance -J_E(q_des)^T f):
+    the law must settle on q_des; the paper's law would settle at K_p^-1 w."""
+    from mmtrack import lyapunov as ly
+
+    arm.set_state(arm.q_nominal, np.zeros(arm.n))
+    w = -tcp_jacobian(arm.plant, arm.context).T @ f
+    student = _StudentLaw(fn, law.kp, law.kv, m)
+    try:
+        tr = ly.simulate_arm(arm, student, arm.q_nominal, disturbance=ly.ConstantDisturbance(w), duration=1.0)
+    except Exception as e:  # noqa: BLE001 - the student's law inside the simulator
+        raise Stop(f"simulating your law failed: {type(e).__name__}: {e}") from None
+    report.checks += 1
+    e_final = float(np.linalg.norm(tr.e[-1]))
+    if not math.isfinite(e_final) or e_final > 1e-6:
+        paper = float(np.linalg.norm(w / law.kp))
+        report.fail(f"holding a {m:g} kg payload for 1 s, your law settles {e_final:.3g} rad from q_des; it should settle "
+                    f"on q_des (< 1e-6 rad). Without the feed-forward the paper's law settles {paper:.3g} rad away")
