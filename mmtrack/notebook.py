@@ -1,10 +1,11 @@
-"""Helpers shared by the notebooks: short mode and data paths."""
+"""Helpers shared by the notebooks: short mode and the shipped scenario files."""
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DATA_PACKAGE = "mmtrack.data"  # the repository's data/ folder, installed with mmtrack (see pyproject.toml)
 
 
 def short_mode() -> bool:
@@ -13,7 +14,8 @@ def short_mode() -> bool:
 
 
 def scenario_path(name: str | None = None) -> Path:
-    """Path of a scenario in data/: `name`, or quick.yaml in short mode and paper.yaml otherwise."""
+    """Path of a shipped scenario (data/NAME.yaml, found through the installed package, so it works
+    from an installed mmtrack too): `name`, or quick.yaml in short mode and paper.yaml otherwise."""
     if name is None:
         name = "quick" if short_mode() else "paper"
-    return DATA_DIR / f"{name}.yaml"
+    return Path(resources.files(DATA_PACKAGE) / f"{name}.yaml")

@@ -2,6 +2,8 @@
 import dataclasses
 import subprocess
 import sys
+import tomllib
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +11,7 @@ import pytest
 import yaml
 
 from mmtrack.cli import main
+from mmtrack.notebook import DATA_PACKAGE, scenario_path
 from mmtrack.scenario import ScenarioError, load_scenario, scenario_from_dict
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -23,6 +26,27 @@ def test_shipped_scenarios_load():
         s = load_scenario(path)
         assert s.team.n_robots in (2, 3, 4)
         assert s.task.formula.strip()
+
+
+def test_every_scenario_loads_through_the_package_resources(monkeypatch):
+    """data/ is the package mmtrack.data: an installed mmtrack reads its scenarios without the repository."""
+    shipped = sorted(f.name for f in resources.files(DATA_PACKAGE).iterdir() if f.name.endswith(".yaml"))
+    assert shipped == sorted(p.name for p in DATA.glob("*.yaml"))
+    for name in shipped:
+        s = scenario_from_dict(yaml.safe_load((resources.files(DATA_PACKAGE) / name).read_text()), source=name)
+        assert s == load_scenario(scenario_path(name.removesuffix(".yaml"))) == load_scenario(DATA / name)
+    monkeypatch.setenv("MMTRACK_SHORT", "1")
+    assert scenario_path().name == "quick.yaml"
+    monkeypatch.setenv("MMTRACK_SHORT", "0")
+    assert scenario_path().name == "paper.yaml"
+
+
+def test_the_wheel_lists_every_package():
+    """pyproject.toml lists the packages by hand (data/ is mapped to mmtrack.data): none is left out."""
+    root = DATA.parent
+    config = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    on_disk = {str(p.parent.relative_to(root)).replace("/", ".") for p in (root / "mmtrack").rglob("__init__.py")}
+    assert set(config["packages"]) == on_disk | {"mmtrack.data"}
 
 
 def test_paper_world_matches_the_paper(paper):
