@@ -2,7 +2,8 @@
 
 All coordinates are world-frame metres. A polygon is an (M, 2) array of vertices in
 counter-clockwise order; a prism is such a polygon extruded from z = 0 to z = height.
-These are plain numpy functions (no Drake) so the planners can call them cheaply.
+These are plain numpy (no Drake) so the planners can call them cheaply; `PrismClearance`, the
+distance to the nearest of several prisms, is the world's clearance (`Scenario.clearance`).
 """
 from __future__ import annotations
 
