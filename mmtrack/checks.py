@@ -1,11 +1,10 @@
 """`mmtrack check`: validate a scenario's world and team beyond what the file format checks."""
 from __future__ import annotations
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.scenario import Scenario, ScenarioError
-from mmtrack.stl_parser import check_task
+from mmtrack.task import check_task
 from mmtrack.team import add_team, base_distances, initial_configuration, nearest_pairs
 
 

@@ -1,12 +1,17 @@
 """Scenario files: the shipped ones load; every kind of bad input is one line naming the field (exit 2)."""
+import dataclasses
 import subprocess
 import sys
+import tomllib
+from importlib import resources
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from mmtrack.cli import main
+from mmtrack.notebook import DATA_PACKAGE, scenario_path
 from mmtrack.scenario import ScenarioError, load_scenario, scenario_from_dict
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -23,12 +28,62 @@ def test_shipped_scenarios_load():
         assert s.task.formula.strip()
 
 
+def test_every_scenario_loads_through_the_package_resources(monkeypatch):
+    """data/ is the package mmtrack.data: an installed mmtrack reads its scenarios without the repository."""
+    shipped = sorted(f.name for f in resources.files(DATA_PACKAGE).iterdir() if f.name.endswith(".yaml"))
+    assert shipped == sorted(p.name for p in DATA.glob("*.yaml"))
+    for name in shipped:
+        s = scenario_from_dict(yaml.safe_load((resources.files(DATA_PACKAGE) / name).read_text()), source=name)
+        assert s == load_scenario(scenario_path(name.removesuffix(".yaml"))) == load_scenario(DATA / name)
+    monkeypatch.setenv("MMTRACK_SHORT", "1")
+    assert scenario_path().name == "quick.yaml"
+    monkeypatch.setenv("MMTRACK_SHORT", "0")
+    assert scenario_path().name == "paper.yaml"
+
+
+def test_the_wheel_lists_every_package():
+    """pyproject.toml lists the packages by hand (data/ is mapped to mmtrack.data): none is left out."""
+    root = DATA.parent
+    config = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    on_disk = {str(p.parent.relative_to(root)).replace("/", ".") for p in (root / "mmtrack").rglob("__init__.py")}
+    assert set(config["packages"]) == on_disk | {"mmtrack.data"}
+
+
 def test_paper_world_matches_the_paper(paper):
     assert paper.workspace.x == (-10.0, 10.0) and paper.workspace.y == (-10.0, 10.0)
     assert paper.object.start[2] == pytest.approx(0.6)
     assert "G[0,250](clearance >= 0.5)" in paper.task.formula
     names = {o.name for o in paper.obstacles}
     assert {"square_top", "triangle_left", "trapezoid_top", "roundabout"} <= names
+
+
+def test_clearance_is_the_nearest_obstacle_prism(paper, quick):
+    """`Scenario.clearance` (all edges at once) equals the minimum over the obstacles' own signed
+    distances, on random points, points inside every obstacle and points above them."""
+    rng = np.random.default_rng(2)
+    for s in (paper, quick):
+        (x0, x1), (y0, y1) = s.workspace.x, s.workspace.y
+        inside, above = [], []
+        for o in s.obstacles:
+            xy = rng.dirichlet(np.ones(len(o.footprint)), 200) @ o.footprint  # convex combinations of the corners
+            inside.append(np.column_stack([xy, rng.uniform(0.0, o.height, 200)]))
+            above.append(np.column_stack([xy, o.height + rng.uniform(0.0, 1.0, 200)]))
+        inside, above = np.concatenate(inside), np.concatenate(above)
+        spread = rng.uniform([x0, y0, -0.5], [x1, y1, 2.5], (4000, 3))
+        for p in (inside, above, spread):
+            np.testing.assert_allclose(s.clearance(p), np.min([o.signed_distance(p) for o in s.obstacles], axis=0),
+                                       rtol=0, atol=1e-12)
+        assert s.clearance(inside).max() < 0 and s.clearance(above).min() > 0
+        assert s.clearance(spread.reshape(40, 100, 3)).shape == (40, 100) and s.clearance(spread[0]).shape == ()
+        assert s.clearance is s.clearance  # built once per scenario
+
+
+def test_clearance_follows_the_scenario_it_belongs_to(quick):
+    p = np.array([[0.0, 1.5, 0.6], [3.0, -3.0, 0.6]])
+    assert quick.clearance(p)[0] < 0
+    empty = dataclasses.replace(quick, obstacles=[])
+    assert np.all(empty.clearance(p) == np.inf) and empty.clearance(p[0]).shape == ()
+    assert quick.clearance(p)[0] < 0
 
 
 def _edit(path_keys, value):
