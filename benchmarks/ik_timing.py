@@ -21,7 +21,8 @@ import yaml
 
 from mmtrack.ik import OnlineIK, run_references, straight_references
 from mmtrack.notebook import scenario_path
-from mmtrack.plan import PlanSamples, plan_offline
+from mmtrack.plan import plan_offline
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import scenario_from_dict
 
 

@@ -18,8 +18,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack import stl
 from mmtrack.closed_loop import ClosedLoopResult
-from mmtrack.plan import PlanSamples
 from mmtrack.plotting import plot_world
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.stl_parser import task_formula
 from mmtrack.team import Team, add_team, nearest_pairs

@@ -21,7 +21,7 @@ from typing import Iterator
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from mmtrack.plan import PlanSamples
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 
 # A recording keeps at most this many frames (10 per second on short runs): the HTML stays a few MB.

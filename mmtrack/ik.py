@@ -57,7 +57,7 @@ from mmtrack.collision import (
     prepare_ik_geometry,
 )
 from mmtrack.evaluators import drake_evaluator
-from mmtrack.plan import PlanSamples
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.team import Team, add_team
 

@@ -22,6 +22,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from mmtrack.footprint import FootprintPlan, footprint_summary, plan_footprints, write_base_trajectories_csv
 from mmtrack.maps2 import Maps2Result, plan_maps2
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.smoothing import (
     Smoothed,
@@ -158,27 +159,6 @@ def run_plan(scenario: Scenario, out_dir: Path, force: bool, seed: int | None = 
     with atomic_output_dir(out_dir, force) as tmp:
         write_plan_files(plan, tmp)
     return plan.summary()
-
-
-@dataclass(frozen=True)
-class PlanSamples:
-    """The offline plan sampled on a grid (plain arrays: picklable for the IK worker).
-
-    t: (K,) s; p_WO: (K, 3) desired object centre x_od; b: (K, N, 2) desired base positions;
-    yaw: (K, N) desired base yaws (rad, unwrapped). Linear interpolation in between.
-    """
-
-    t: np.ndarray
-    p_WO: np.ndarray
-    b: np.ndarray
-    yaw: np.ndarray
-
-    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x_od (3,), b_ref (N, 2), yaw_ref (N,)) at time t (clamped to the plan's span)."""
-        tc = float(np.clip(t, self.t[0], self.t[-1]))
-        k = int(np.clip(np.searchsorted(self.t, tc, side="right") - 1, 0, len(self.t) - 2))
-        s = (tc - self.t[k]) / (self.t[k + 1] - self.t[k])
-        return tuple((1 - s) * a[k] + s * a[k + 1] for a in (self.p_WO, self.b, self.yaw))
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,9 @@ import numpy as np
 
 from mmtrack import analysis
 from mmtrack.closed_loop import simulate_closed_loop
-from mmtrack.plan import OfflinePlan, PlanSamples, atomic_output_dir, check_output_dir, plan_offline, write_plan_files
+from mmtrack.plan import OfflinePlan, atomic_output_dir, check_output_dir, plan_offline, write_plan_files
 from mmtrack.plotting import fig_footprints, fig_postprocessing
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
