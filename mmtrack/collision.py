@@ -109,20 +109,17 @@ class IKGeometry:
     """
 
     gids: list  # moving geometries: spheres, then the object box
-    bodies: list  # Body of each
-    p_BC: np.ndarray  # (n, 3) centres in the body frames
+    bodies: list  # Body of each; F below is its body frame
+    p_FC: np.ndarray  # (n, 3) centres C in the body frames F
     radius: np.ndarray  # (n,); the object box entry has 0
     self_a: np.ndarray  # self pairs (eq:selfcollision), indices into gids
     self_b: np.ndarray
     obstacle_a: np.ndarray  # indices of the spheres tested against every obstacle
-    obstacle_gids: list  # obstacle boxes
-    R_WB: np.ndarray  # (m, 3, 3) obstacle box orientations
-    p_WB: np.ndarray  # (m, 3) centres
+    obstacle_gids: list  # obstacle boxes S
+    R_WS: np.ndarray  # (m, 3, 3) obstacle box orientations
+    p_WS: np.ndarray  # (m, 3) centres
     half_size: np.ndarray  # (m, 3); object box half size is `object_half_size`
     object_half_size: np.ndarray
-    body_of: dict  # GeometryId -> Body (None when anchored)
-    X_BG: dict  # GeometryId -> pose in its body frame
-    names: dict  # GeometryId -> name
 
 
 def base_sphere_radius(scenario) -> float:
@@ -179,11 +176,11 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
 
     robot_of = {int(r.model): r.index for r in team.robots}
     links, hand, object_box = [], [], None
-    body_of, X_BG, names = {}, {}, {}
+    body_of = {}
     for gid in inspector.GetGeometryIds(GeometrySet(inspector.GetAllGeometryIds()), Role.kProximity):
         frame = inspector.GetFrameId(gid)
         body = None if frame == inspector.world_frame_id() else plant.GetBodyFromFrameId(frame)
-        body_of[gid], X_BG[gid], names[gid] = body, inspector.GetPoseInFrame(gid), inspector.GetName(gid)
+        body_of[gid] = body
         if body is None or gid in base_spheres or gid in object_spheres:
             continue
         if body.index() == team.object_body.index():
@@ -210,23 +207,20 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
             a.append(i)
             b.append(len(gids) - 1)
     boxes = [inspector.GetShape(g) for g in obstacles]
-    X_WO = [inspector.GetPoseInFrame(g) for g in obstacles]
+    X_WS = [inspector.GetPoseInFrame(g) for g in obstacles]  # anchored: the frame is W
     return IKGeometry(
         gids=gids,
         bodies=[body_of[g] for g in gids],
-        p_BC=np.array([X_BG[g].translation() for g in gids]),
+        p_FC=np.array([inspector.GetPoseInFrame(g).translation() for g in gids]),
         radius=np.array([inspector.GetShape(g).radius() for g in gids[:-1]] + [0.0]),
         self_a=np.array(a),
         self_b=np.array(b),
         obstacle_a=np.arange(len(gids) - 1),
         obstacle_gids=obstacles,
-        R_WB=np.array([X.rotation().matrix() for X in X_WO]).reshape(-1, 3, 3),
-        p_WB=np.array([X.translation() for X in X_WO]).reshape(-1, 3),
-        half_size=np.array([0.5 * np.array([b.width(), b.depth(), b.height()]) for b in boxes]).reshape(-1, 3),
+        R_WS=np.array([X.rotation().matrix() for X in X_WS]).reshape(-1, 3, 3),
+        p_WS=np.array([X.translation() for X in X_WS]).reshape(-1, 3),
+        half_size=np.array([0.5 * np.array([box.width(), box.depth(), box.height()]) for box in boxes]).reshape(-1, 3),
         object_half_size=0.5 * np.array(s.object.size),
-        body_of=body_of,
-        X_BG=X_BG,
-        names=names,
     )
 
 
@@ -281,9 +275,9 @@ def _box_on(a: np.ndarray, u: np.ndarray, s: tuple, t: tuple, z: tuple) -> tuple
     return X_WS, Box(s[1] - s[0], t[1] - t[0], z[1] - z[0])
 
 
-def box_signed_distance(p_B: np.ndarray, half_size: np.ndarray) -> np.ndarray:
-    """Signed distance (m) from points p_B (..., 3) in a box's frame to the box: negative inside."""
-    q = np.abs(p_B) - half_size
+def box_signed_distance(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
+    """Signed distance (m) from points p_S (..., 3) in a box's frame S to the box: negative inside."""
+    q = np.abs(p_S) - half_size
     outside = np.sqrt((np.maximum(q, 0.0) ** 2).sum(axis=-1))
     return outside + np.minimum(q.max(axis=-1), 0.0)
 
@@ -311,7 +305,7 @@ class _Screen:
     object_box: tuple[np.ndarray, np.ndarray]  # spheres vs the object box (a, d)
     min_obstacle: float  # m, over every obstacle pair, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
     min_self: float  # m, over every self pair
-    obstacle_p_B: np.ndarray  # (k, 3) each obstacle pair's sphere centre in its box's frame
+    obstacle_p_S: np.ndarray  # (k, 3) each obstacle pair's sphere centre in its box's frame S
     object_p_O: np.ndarray  # (k, 3) each object-box pair's sphere centre in the object frame
 
     def gid_pairs(self, g: IKGeometry) -> list:
@@ -346,13 +340,13 @@ class _Distances:
         self._ss_flat = a * len(g.gids) + b  # their entries in the flattened centre-distance matrix
         self._ss_radii = g.radius[a] + g.radius[b]
         self._sb = g.self_a[box]  # spheres vs the object box
-        # Obstacle boxes: world-aligned bounding boxes, and p_B = R_WB^T p_W - R_WB^T p_WB as one product.
-        e = np.einsum("mij,mj->mi", np.abs(g.R_WB), g.half_size)
-        self._obs_lo, self._obs_hi = g.p_WB - e, g.p_WB + e
-        self._R_BW = np.ascontiguousarray(g.R_WB.transpose(0, 2, 1))
-        self._p_BW = np.einsum("mji,mj->mi", g.R_WB, g.p_WB)
+        # Obstacle boxes: world-aligned bounding boxes, and p_S = R_SW p_W - p_WS_S as one product.
+        e = np.einsum("mij,mj->mi", np.abs(g.R_WS), g.half_size)
+        self._obs_lo, self._obs_hi = g.p_WS - e, g.p_WS + e
+        self._R_SW = np.ascontiguousarray(g.R_WS.transpose(0, 2, 1))
+        self._p_WS_S = np.einsum("mji,mj->mi", g.R_WS, g.p_WS)
         self._r_max = float(g.radius[g.obstacle_a].max())
-        self._X = np.zeros((len(self._bodies), 3, 4))  # body poses X_WB at the last screening
+        self._X = np.zeros((len(self._bodies), 3, 4))  # body poses X_WF at the last screening
         self._c = np.zeros((len(g.gids), 3))  # sphere centres (and the object box's) in W, likewise
 
     def screen(self, q: np.ndarray, obstacle_distance: float, self_distance: float) -> _Screen:
@@ -365,7 +359,7 @@ class _Distances:
         poses = self._poses.Eval(self.ctx)
         self._X = X = np.array([poses[k].GetAsMatrix34() for k in self._body_index])
         Xg = X[self._slot]
-        self._c = c = (Xg[:, :, :3] @ g.p_BC[:, :, None])[:, :, 0] + Xg[:, :, 3]
+        self._c = c = (Xg[:, :, :3] @ g.p_FC[:, :, None])[:, :, 0] + Xg[:, :, 3]
         a, b = self._ss
         d_ss = cdist(c, c).ravel()[self._ss_flat] - self._ss_radii
         X_WO = X[self._object_slot]
@@ -376,8 +370,8 @@ class _Distances:
         co = c[oa]
         gap = np.maximum(np.maximum(self._obs_lo - co.max(axis=0), co.min(axis=0) - self._obs_hi), 0.0)
         near = np.nonzero(np.sqrt((gap * gap).sum(axis=1)) - self._r_max < max(obstacle_distance, OBSTACLE_REPORT_DISTANCE))[0]
-        p_B = (co @ self._R_BW[near].reshape(-1, 3).T - self._p_BW[near].ravel()).reshape(len(oa), len(near), 3)
-        d_obs = box_signed_distance(p_B, g.half_size[near][None]) - g.radius[oa][:, None]
+        p_S = (co @ self._R_SW[near].reshape(-1, 3).T - self._p_WS_S[near].ravel()).reshape(len(oa), len(near), 3)
+        d_obs = box_signed_distance(p_S, g.half_size[near][None]) - g.radius[oa][:, None]
         i, j = np.nonzero(d_obs < obstacle_distance)
         kss, ksb = d_ss < self_distance, d_sb < self_distance
         return _Screen(
@@ -386,7 +380,7 @@ class _Distances:
             (s[ksb], d_sb[ksb]),
             float(d_obs.min()) if d_obs.size else math.inf,
             float(min(d_ss.min(initial=math.inf), d_sb.min(initial=math.inf))),
-            p_B[i, j],
+            p_S[i, j],
             p_O[ksb],
         )
 
@@ -417,7 +411,7 @@ class AnalyticDistances(_Distances):
         s = self._screen_for(q, obstacles, self_pairs)
         c, R_WO = self._c, self._X[self._object_slot][:, :3]
         (_, m, _), (a, b, _) = s.obstacle, s.spheres
-        n_o = np.einsum("kij,kj->ki", g.R_WB[m], box_normal(s.obstacle_p_B, g.half_size[m]))
+        n_o = np.einsum("kij,kj->ki", g.R_WS[m], box_normal(s.obstacle_p_S, g.half_size[m]))
         diff = c[a] - c[b]
         n_ss = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-12)[:, None]
         n_sb = box_normal(s.object_p_O, g.object_half_size) @ R_WO.T
@@ -449,7 +443,7 @@ class AnalyticDistances(_Distances):
         }
 
     def _point_gradient(self, J: dict, slots: np.ndarray, C: np.ndarray, n: np.ndarray) -> np.ndarray:
-        """n^T dp_WC/dx for points C (k, 3) fixed in the bodies `slots`: n^T J_v + ((C - p_WB) x n)^T J_w."""
+        """n^T dp_WC/dx for points C (k, 3) fixed in the bodies `slots`: n^T J_v + ((C - p_WF) x n)^T J_w."""
         Js = np.array([J[k] for k in slots])
         rxn = _cross(C - self._X[slots, :, 3], n)
         return np.einsum("ki,kij->kj", n, Js[:, 3:]) + np.einsum("ki,kij->kj", rxn, Js[:, :3])
@@ -477,16 +471,16 @@ class AutoDiffDistances(_Distances):
         return self._sum(np.array([d.value() for d in dist]), len(s.obstacle[0]), grads, s)
 
 
-def box_normal(p_B: np.ndarray, half_size: np.ndarray) -> np.ndarray:
-    """Unit gradient of the box signed distance at points p_B (k, 3) in the box frame (the outward
+def box_normal(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
+    """Unit gradient of the box signed distance at points p_S (k, 3) in the box frame S (the outward
     normal of the nearest face, edge or corner; inside, of the nearest face)."""
-    q = np.abs(p_B) - half_size
-    n = p_B - np.clip(p_B, -half_size, half_size)  # outside: from the nearest box point
+    q = np.abs(p_S) - half_size
+    n = p_S - np.clip(p_S, -half_size, half_size)  # outside: from the nearest box point
     inside = q.max(axis=-1) <= 0.0
     rows = np.nonzero(inside)[0]
     axis = q[rows].argmax(axis=-1)
     n[rows] = 0.0
-    n[rows, axis] = np.where(p_B[rows, axis] >= 0.0, 1.0, -1.0)
+    n[rows, axis] = np.where(p_S[rows, axis] >= 0.0, 1.0, -1.0)
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
