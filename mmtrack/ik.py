@@ -2,6 +2,7 @@
 
 Decision vector x = [q_1 .. q_N, p_WO, rpy_WO]: every robot's q_i = [b_x, b_y, yaw, theta_1..7]
 (paper order), and the object pose (position p_WO, roll-pitch-yaw rpy_WO) as a free body.
+`DecisionLayout` names its parts and maps x to the IK plant's positions.
 
     min_x   w_q ||[q, rpy_WO] - [q0, rpy0]||^2                                   (line_passage:ikcost, 1st)
           + w_o sum_i ||R_WEi p_EiO + p_WEi - x_od(t_k)||^2                       (line_passage:ikcost, 2nd)
@@ -31,20 +32,23 @@ the previous target. SNOPT works on x - x_origin, x_origin = (q0, x_od, rpy0), s
 "Major step limit" (`IKParams.snopt_step_limit`, ||dx|| <= r (1 + ||x - x_origin||)) bounds the
 steps the same way anywhere in the world: short steps keep the steep collision potential from
 sending the line search back and forth. Costs and constraints are single vectorised evaluators
-that compute the kinematics once per x. The collision terms come from `mmtrack.collision` by
-either route.
+that compute the kinematics once per x. Each solve builds its own MathematicalProgram (about
+0.1 ms) whose evaluators are bound to that solve's `_Solve` (targets, origin, bounds, route,
+active terms, the kinematics cache), so no solve's data stays on the `OnlineIK`. The collision
+terms come from `mmtrack.collision` by either route.
 """
 from __future__ import annotations
 
 import math
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Literal
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
+from pydrake.solvers import MathematicalProgram, QuadraticCost, SnoptSolver, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack import formation
@@ -150,184 +154,242 @@ def _quaternion_rpy(rpy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return quat(cr, sr, cp, sp, cy, sy), 0.5 * d
 
 
+class DecisionLayout:
+    """Where each part of the decision vector x = [q_1 .. q_N, p_WO (m), rpy_WO (rad)] lives in x,
+    and x's map to the IK plant's positions q (robots and object position copied, the object's
+    quaternion from rpy_WO; the fingers stay at their defaults)."""
+
+    ROBOT_SIZE = 10  # q_i = [b_x, b_y, yaw, theta_1..7]
+
+    def __init__(self, team: Team):
+        self.n = n = team.n
+        self.nr = nr = self.ROBOT_SIZE * n
+        self.nx = nr + 6
+        self.robots = slice(0, nr)  # q_1 .. q_N
+        self.p_WO = slice(nr, nr + 3)
+        self.rpy_WO = slice(nr + 3, nr + 6)
+        self.base_xy = self.ROBOT_SIZE * np.arange(n)[:, None] + np.array([0, 1])  # (N, 2): robot i's b_x, b_y
+        self.yaw = slice(2, nr, self.ROBOT_SIZE)  # (N,)
+        self.posture = np.r_[self.robots, self.rpy_WO]  # the posture term's entries: robots and rpy_WO
+        # Plant side.
+        start = team.object_body.floating_positions_start()
+        self.q_robots = team.q_indices  # (10 N,) plant indices of x's robot coordinates
+        self.q_quaternion = np.arange(start, start + 4)  # the object's [w, x, y, z]
+        self.q_position = np.arange(start + 4, start + 7)  # the object's p_WO
+        self.q_default = team.plant.GetDefaultPositions().copy()
+        cols = np.arange(self.nx)
+        self._dq_dx = np.zeros((len(self.q_default), self.nx))
+        self._dq_dx[self.q_robots, cols[self.robots]] = 1.0
+        self._dq_dx[self.q_position, cols[self.p_WO]] = 1.0
+
+    def join(self, q_robots: np.ndarray, p_WO: np.ndarray, rpy_WO: np.ndarray) -> np.ndarray:
+        """x from its parts: robot coordinates (10 N,), p_WO (3,) m, rpy_WO (3,) rad."""
+        return np.concatenate([q_robots, p_WO, rpy_WO])
+
+    def plant_positions(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's positions q at x and their Jacobian dq/dx (fresh arrays)."""
+        q = self.q_default.copy()
+        dq_dx = self._dq_dx.copy()
+        q[self.q_robots] = x[self.robots]
+        q[self.q_position] = x[self.p_WO]
+        q[self.q_quaternion], dq_dx[self.q_quaternion, self.rpy_WO] = _quaternion_rpy(x[self.rpy_WO])
+        return q, dq_dx
+
+
+@dataclass(frozen=True)
+class GraspPoints:
+    """The rigid grasp's three points (rigidp, rigidr): P_O (3, 3 columns) m in the object frame O,
+    P_E (N, 3 points, 3) the same points in each hand frame E_i, and X_EO the object in each E_i."""
+
+    X_EO: list[RigidTransform]
+    P_O: np.ndarray
+    P_E: np.ndarray
+
+    @classmethod
+    def of(cls, team: Team) -> GraspPoints:
+        P_O = np.array([[0, 0, 0], [GRASP_LEVER, 0, 0], [0, GRASP_LEVER, 0]], float).T
+        X_EO = [X_OG.inverse() for X_OG in team.X_OG]
+        return cls(X_EO, P_O, np.array([X.multiply(P_O) for X in X_EO]))
+
+
+@dataclass(frozen=True)
+class IKLimits:
+    """What bounds x in every solve: joint limits and the object's tilt (lower, upper (nx,)), and the
+    base pairs (i < j) kept `base_clearance` m apart (centre to centre)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    base_clearance: float
+
+
+@dataclass
+class _Solve:
+    """One solve's data, read by its evaluators: target, SNOPT's origin, bounds, route, active terms,
+    and the kinematics at the last x evaluated (SNOPT asks for the costs and the constraints at the same x)."""
+
+    x_od: np.ndarray  # (3,) m, the object target
+    origin: np.ndarray  # (nx,) SNOPT's decision vector is x - origin
+    lower: np.ndarray  # (nx,) bounds on x
+    upper: np.ndarray
+    route: Route
+    obstacles: bool  # robot-obstacle term active (selective activation)
+    self_pairs: bool  # self-collision term active
+    evaluations: int = 0  # kinematics evaluations
+    x: np.ndarray | None = None  # where `kinematics` was evaluated
+    kinematics: dict | None = None
+
+
+def _snopt_options(iterations: int, step_limit: float) -> SolverOptions:
+    """SNOPT's options for a budget of `iterations` major iterations and a relative step limit."""
+    o = SolverOptions()
+    sid = SnoptSolver.id()
+    o.SetOption(sid, "Major iterations limit", int(iterations))
+    o.SetOption(sid, "Iterations limit", 100000)
+    o.SetOption(sid, "Major optimality tolerance", 1e-5)
+    o.SetOption(sid, "Major feasibility tolerance", 1e-7)
+    o.SetOption(sid, "Major step limit", step_limit)
+    return o
+
+
 class OnlineIK:
     """eq_passage:ik for the whole team, one `solve` per IK update (no simulation code here)."""
 
     def __init__(self, scenario: Scenario, ik_team: IKTeam | None = None, route: Route | None = None):
         self.scenario = scenario
         self.params = p = scenario.ik
-        self.ik_team = ik_team or make_ik_team(scenario)
-        self.team = team = self.ik_team.team
-        self.plant = plant = team.plant
-        self.ctx = self.ik_team.plant_context
-        self.n = team.n
-        self.nr = 10 * self.n
-        self.nx = self.nr + 6
-        self.potential = Potential(p.collision_alpha, p.collision_d_safe, p.collision_weight)
-        self.self_potential = Potential(p.self_alpha, p.self_d_safe, p.collision_weight)
-        it = self.ik_team
-        common = (it.plant_context, team.scene_graph, it.sg_context, it.geometry, self.potential, self.self_potential)
+        self.ik_team = it = ik_team or make_ik_team(scenario)
+        team = it.team
+        self.layout = L = DecisionLayout(team)
+        self.grasp = GraspPoints.of(team)
+        potentials = (
+            Potential(p.collision_alpha, p.collision_d_safe, p.collision_weight),
+            Potential(p.self_alpha, p.self_d_safe, p.collision_weight),
+        )
+        common = (it.plant_context, team.scene_graph, it.sg_context, it.geometry, *potentials)
         self.routes = {
-            "analytic": AnalyticDistances(plant, *common),
-            "autodiff": AutoDiffDistances(it.diagram, plant, *common),
+            "analytic": AnalyticDistances(team.plant, *common),
+            "autodiff": AutoDiffDistances(it.diagram, team.plant, *common),
         }
-        self.route: Route = route or p.distance_route
+        self.route: Route = route or p.distance_route  # the route of a solve not told otherwise
+        self.q_initial = L.q_default[L.q_robots]  # the initial grasp (10 N,)
 
-        # x -> plant q: robots and object position copied, object quaternion from rpy.
-        self.q_idx = team.q_indices
-        start = team.object_body.floating_positions_start()
-        self.quat_idx = np.arange(start, start + 4)
-        self.pos_idx = np.arange(start + 4, start + 7)
-        self.q_default = plant.GetDefaultPositions().copy()
-        self.dq_dx = np.zeros((plant.num_positions(), self.nx))
-        self.dq_dx[self.q_idx, np.arange(self.nr)] = 1.0
-        self.dq_dx[self.pos_idx, self.nr + np.arange(3)] = 1.0
-
-        # Grasp points: P_O in the object frame, P_E (the same points) in each hand frame.
-        self.P_O = np.array([[0, 0, 0], [GRASP_LEVER, 0, 0], [0, GRASP_LEVER, 0]], float).T  # (3, 3) columns
-        self.X_EO = [X_OG.inverse() for X_OG in team.X_OG]
-        self.P_E = np.array([X_EO.multiply(self.P_O) for X_EO in self.X_EO])  # (N, 3, 3 points)
-        q_init = team.plant.GetDefaultPositions()
-        self.q_initial = q_init[self.q_idx].copy()
-        self.theta0 = [q_init[r.q_indices[3:]] for r in team.robots]
-        self.yaw_o0 = math.radians(scenario.object.yaw_deg)
-
-        lo, hi = plant.GetPositionLowerLimits()[self.q_idx], plant.GetPositionUpperLimits()[self.q_idx]
+        plant = team.plant
         tilt = math.radians(p.object_tilt_deg)
-        self.lower = np.concatenate([lo, [-np.inf] * 3, [-tilt, -tilt, -np.inf]])
-        self.upper = np.concatenate([hi, [np.inf] * 3, [tilt, tilt, np.inf]])
-        self._I3x3 = np.tile(np.eye(3), (3, 1))
-        self.base_pairs = [(i, j) for i in range(self.n) for j in range(i + 1, self.n)]
-        self._pair_i, self._pair_j = np.array(self.base_pairs, int).reshape(-1, 2).T
-        self.base_clearance = 2 * base_sphere_radius(scenario) + p.self_d_safe  # m, between base centres
-        self.b_cols = np.concatenate([[10 * i, 10 * i + 1] for i in range(self.n)])
-        self._reg = np.r_[: self.nr, self.nr + 3 : self.nx]  # the posture term's entries of x: robots and rpy_WO
-
-        self._build_program()
-        self._cache_x: np.ndarray | None = None
-        self._x_od = np.zeros(3)
-        self._obstacles_on = False
-        self._self_on = True
-        self._evaluations = 0
-        self._origin = np.zeros(self.nx)  # SNOPT's decision vector is x - _origin
+        pair_i, pair_j = np.array([(i, j) for i in range(L.n) for j in range(i + 1, L.n)], int).reshape(-1, 2).T
+        self.limits = IKLimits(
+            lower=L.join(plant.GetPositionLowerLimits()[L.q_robots], [-np.inf] * 3, [-tilt, -tilt, -np.inf]),
+            upper=L.join(plant.GetPositionUpperLimits()[L.q_robots], [np.inf] * 3, [tilt, tilt, np.inf]),
+            pair_i=pair_i,
+            pair_j=pair_j,
+            base_clearance=2 * base_sphere_radius(scenario) + p.self_d_safe,
+        )
+        # SNOPT works on x - x_origin (see `solve`), so the posture reference is 0 there.
+        n_reg = len(L.posture)
+        self._posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
 
     # ---------------------------------------------------------------- program
-    def _build_program(self) -> None:
-        prog = self.prog = MathematicalProgram()
-        self.x = x = prog.NewContinuousVariables(self.nx, "x")
-        self.reg_vars = x[self._reg]
-        n_reg = len(self.reg_vars)
-        # SNOPT works on x - x_origin (see `solve`), so the posture reference is 0 there.
-        w = self.params.posture_weight
-        self.posture_cost = prog.AddQuadraticCost(2 * w * np.eye(n_reg), np.zeros(n_reg), 0.0, self.reg_vars, is_convex=True)
-        prog.AddCost(drake_evaluator(self._cost, scalar=True), x)
+    def _program(self, s: _Solve) -> tuple[MathematicalProgram, np.ndarray]:
+        """This solve's program on SNOPT's v = x - s.origin, and its variables v."""
+        L = self.layout
+        prog = MathematicalProgram()
+        v = prog.NewContinuousVariables(L.nx, "x")
+        prog.AddCost(self._posture, v[L.posture])
+        prog.AddCost(drake_evaluator(partial(self._cost, s), scalar=True), v)
         # Rows: the grasp points (= 0), then the base pairs' ||b_i - b_j||^2 - (2 r + margin)^2 (>= 0).
-        n_pairs = len(self.base_pairs)
-        lb = np.concatenate([np.zeros(9 * self.n), np.zeros(n_pairs)])
-        ub = np.concatenate([np.zeros(9 * self.n), np.full(n_pairs, np.inf)])
-        prog.AddConstraint(drake_evaluator(self._constraints), lb, ub, x)
-        self.bounds = prog.AddBoundingBoxConstraint(self.lower, self.upper, x)
-        self.solver = SnoptSolver()
-        self._options = {}
-
-    def _solver_options(self, iterations: int) -> SolverOptions:
-        if iterations not in self._options:
-            o = SolverOptions()
-            sid = self.solver.solver_id()
-            o.SetOption(sid, "Major iterations limit", int(iterations))
-            o.SetOption(sid, "Iterations limit", 100000)
-            o.SetOption(sid, "Major optimality tolerance", 1e-5)
-            o.SetOption(sid, "Major feasibility tolerance", 1e-7)
-            o.SetOption(sid, "Major step limit", self.params.snopt_step_limit)
-            self._options[iterations] = o
-        return self._options[iterations]
+        n_pairs = len(self.limits.pair_i)
+        lb = np.concatenate([np.zeros(9 * L.n), np.zeros(n_pairs)])
+        ub = np.concatenate([np.zeros(9 * L.n), np.full(n_pairs, np.inf)])
+        prog.AddConstraint(drake_evaluator(partial(self._constraints, s)), lb, ub, v)
+        prog.AddBoundingBoxConstraint(s.lower - s.origin, s.upper - s.origin, v)
+        return prog, v
 
     # ------------------------------------------------------------ kinematics
-    def q_of_x(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Plant positions from the decision vector and their Jacobian dq/dx."""
-        q = self.q_default.copy()
-        q[self.q_idx] = x[: self.nr]
-        q[self.pos_idx] = x[self.nr : self.nr + 3]
-        q[self.quat_idx], self.dq_dx[self.quat_idx, self.nr + 3 :] = _quaternion_rpy(x[self.nr + 3 :])
-        return q, self.dq_dx
-
-    def _evaluate(self, x: np.ndarray, collision: bool = True) -> dict:
+    def _evaluate(self, s: _Solve, x: np.ndarray, collision: bool = True) -> dict:
         """Everything at x, once per x: grasp residual, object cost and (unless `collision` is False)
         the collision terms, with gradients."""
-        if self._cache_x is None or not np.array_equal(x, self._cache_x):
-            self._cache = self._kinematics(x)
-            self._cache_x = x.copy()
-        e = self._cache
+        if s.x is None or not np.array_equal(x, s.x):
+            s.kinematics = self._kinematics(x, s.x_od)
+            s.x = x.copy()
+            s.evaluations += 1
+        e = s.kinematics
         if collision and "terms" not in e:
-            on = self._obstacles_on or self._self_on
-            e["terms"] = self.routes[self.route].evaluate(e["q"], e["dq_dx"], self._obstacles_on, self._self_on) if on else None
+            on = s.obstacles or s.self_pairs
+            e["terms"] = self.routes[s.route].evaluate(e["q"], e["dq_dx"], s.obstacles, s.self_pairs) if on else None
         return e
 
-    def _kinematics(self, x: np.ndarray) -> dict:
-        """The grasp residual, the object cost and the base-pair constraint at x, with gradients."""
-        self._evaluations += 1
-        q, dq_dx = self.q_of_x(x)
-        plant, ctx, W = self.plant, self.ctx, self.plant.world_frame()
+    def _kinematics(self, x: np.ndarray, x_od: np.ndarray) -> dict:
+        """The grasp residual, the object cost (target x_od, m) and the base-pair constraint at x, with gradients."""
+        L, lim, P_O = self.layout, self.limits, self.grasp.P_O
+        n, nx = L.n, L.nx
+        q, dq_dx = L.plant_positions(x)
+        team, ctx = self.ik_team.team, self.ik_team.plant_context
+        plant, W = team.plant, team.plant.world_frame()
         plant.SetPositions(ctx, q)
-        p_WO, rpy = x[self.nr : self.nr + 3], x[self.nr + 3 :]
+        p_WO, rpy = x[L.p_WO], x[L.rpy_WO]
         R = RollPitchYaw(rpy)
         R_WO = R.ToRotationMatrix().matrix()
         # Object points and their Jacobian (the same for every robot): d/dp_WO = I, d/drpy = dR/drpy P_O.
-        p_obj = (R_WO @ self.P_O + p_WO[:, None]).T.ravel()  # (9,) points stacked
-        J_obj = np.zeros((9, self.nx))
-        J_obj[:, self.nr : self.nr + 3] = self._I3x3
-        J_obj[:, self.nr + 3 :] = np.stack([(R.CalcRotationMatrixDt(e) @ self.P_O).T.ravel() for e in np.eye(3)], axis=1)
-        X_WE = [r.E.CalcPoseInWorld(ctx) for r in self.team.robots]
+        p_obj = (R_WO @ P_O + p_WO[:, None]).T.ravel()  # (9,) points stacked
+        J_obj = np.zeros((9, nx))
+        J_obj[:, L.p_WO] = np.tile(np.eye(3), (3, 1))
+        J_obj[:, L.rpy_WO] = np.stack([(R.CalcRotationMatrixDt(e) @ P_O).T.ravel() for e in np.eye(3)], axis=1)
+        X_WE = [r.E.CalcPoseInWorld(ctx) for r in team.robots]
         R_WE = np.array([X.rotation().matrix() for X in X_WE])
         p_WE = np.array([X.translation() for X in X_WE])
         J = np.array([
-            plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W) for r in self.team.robots
+            plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W) for r in team.robots
         ]) @ dq_dx  # (N, 6, nx)
-        rel = np.einsum("nij,njk->nki", R_WE, self.P_E)  # (N, 3 points, 3): the grasp points relative to p_WE
+        rel = np.einsum("nij,njk->nki", R_WE, self.grasp.P_E)  # (N, 3 points, 3): the grasp points relative to p_WE
         # v_P = v_E + w x rel = v_E - [rel]x w, for every hand's three points at once.
-        J_hand = J[:, None, 3:] - _skew(rel.reshape(-1, 3)).reshape(self.n, 3, 3, 3) @ J[:, None, :3]  # (N, 3, 3, nx)
-        res = ((rel + p_WE[:, None]).reshape(self.n, 9) - p_obj).ravel()
-        J_res = (J_hand.reshape(self.n, 9, self.nx) - J_obj).reshape(9 * self.n, self.nx)
-        e = rel[:, 0] + p_WE - self._x_od  # each hand's object centre R_WE p_EO + p_WE, minus x_od
+        J_hand = J[:, None, 3:] - _skew(rel.reshape(-1, 3)).reshape(n, 3, 3, 3) @ J[:, None, :3]  # (N, 3, 3, nx)
+        res = ((rel + p_WE[:, None]).reshape(n, 9) - p_obj).ravel()
+        J_res = (J_hand.reshape(n, 9, nx) - J_obj).reshape(9 * n, nx)
+        e = rel[:, 0] + p_WE - x_od  # each hand's object centre R_WE p_EO + p_WE, minus x_od
         w_o = self.params.object_weight
         c_obj = w_o * float((e * e).sum())
         g_obj = 2.0 * w_o * np.einsum("ni,nij->j", e, J_hand[:, 0])
         # eq:selfcollision for the bases: a constraint (the penalty lets big spheres tunnel).
-        b = x[self.b_cols].reshape(self.n, 2)
-        diff = b[self._pair_i] - b[self._pair_j]
-        base = (diff * diff).sum(axis=1) - self.base_clearance**2
-        J_base = np.zeros((len(diff), self.nx))
+        b = x[L.base_xy]
+        diff = b[lim.pair_i] - b[lim.pair_j]
+        base = (diff * diff).sum(axis=1) - lim.base_clearance**2
+        J_base = np.zeros((len(diff), nx))
         rows = np.arange(len(diff))[:, None]
-        J_base[rows, 10 * self._pair_i[:, None] + [0, 1]] = 2 * diff
-        J_base[rows, 10 * self._pair_j[:, None] + [0, 1]] = -2 * diff
-        return dict(q=q, dq_dx=dq_dx.copy(), res=res, J_res=J_res, base=base, J_base=J_base, c_obj=c_obj, g_obj=g_obj)
+        J_base[rows, L.base_xy[lim.pair_i]] = 2 * diff
+        J_base[rows, L.base_xy[lim.pair_j]] = -2 * diff
+        return dict(q=q, dq_dx=dq_dx, res=res, J_res=J_res, base=base, J_base=J_base, c_obj=c_obj, g_obj=g_obj)
 
-    def _cost(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The object and collision costs (1,) and their gradient (1, nx) at SNOPT's v = x - x_origin."""
-        e = self._evaluate(v + self._origin)
+    def _cost(self, s: _Solve, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The object and collision costs (1,) and their gradient (1, nx) at SNOPT's v = x - s.origin."""
+        e = self._evaluate(s, v + s.origin)
         c, g = e["c_obj"], e["g_obj"].copy()
         if e["terms"] is not None:
             c += e["terms"].cost_obstacle + e["terms"].cost_self
             g += e["terms"].grad_obstacle + e["terms"].grad_self
         return np.array([c]), g[None]
 
-    def _constraints(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The grasp and base-pair rows and their Jacobian at SNOPT's v = x - x_origin."""
-        e = self._evaluate(v + self._origin)
+    def _constraints(self, s: _Solve, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The grasp and base-pair rows and their Jacobian at SNOPT's v = x - s.origin."""
+        e = self._evaluate(s, v + s.origin)
         return np.concatenate([e["res"], e["base"]]), np.vstack([e["J_res"], e["J_base"]])
 
     # ------------------------------------------------------------------ API
     def object_pose_of(self, q_robots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Object pose implied by the hands at robot coordinates q (10 N,): mean position, hand 0's rpy."""
-        q = self.q_default.copy()
-        q[self.q_idx] = q_robots
-        self.plant.SetPositions(self.ctx, q)
-        X = [r.E.CalcPoseInWorld(self.ctx).multiply(X_EO) for r, X_EO in zip(self.team.robots, self.X_EO)]
+        L, team, ctx = self.layout, self.ik_team.team, self.ik_team.plant_context
+        q = L.q_default.copy()
+        q[L.q_robots] = q_robots
+        team.plant.SetPositions(ctx, q)
+        X = [r.E.CalcPoseInWorld(ctx).multiply(X_EO) for r, X_EO in zip(team.robots, self.grasp.X_EO)]
         return np.mean([X_WO.translation() for X_WO in X], axis=0), RollPitchYaw(X[0].rotation()).vector()
 
     def q0(self, b_ref: np.ndarray, yaw_ref: np.ndarray) -> np.ndarray:
         """The reference posture q0 (10 N,): bases at the footprint reference, arms at the initial grasp."""
-        return np.concatenate([np.concatenate([b_ref[i], [yaw_ref[i]], self.theta0[i]]) for i in range(self.n)])
+        q = self.q_initial.copy()
+        q[self.layout.base_xy] = b_ref
+        q[self.layout.yaw] = yaw_ref
+        return q
 
     def collision_active(self, x_od: np.ndarray) -> bool:
         """Selective activation (Section 5.2): the object's target within `activation_distance` of an obstacle."""
@@ -347,61 +409,64 @@ class OnlineIK:
     ) -> IKRecord:
         """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start q_prev (10 N,).
 
-        `collision=False` drops both collision terms (no distance queries). A failed solve
-        returns q_prev with `success=False` and the reason.
+        `collision=False` drops both collision terms (no distance queries); `route` applies to this
+        solve only (default `self.route`). A failed solve returns q_prev with `success=False` and the reason.
         """
         t0 = time.perf_counter()
-        p = self.params
-        b_ref = np.asarray(b_ref, float).reshape(self.n, 2)
+        p, L = self.params, self.layout
+        b_ref = np.asarray(b_ref, float).reshape(L.n, 2)
         q_prev = np.asarray(q_prev, float)
-        yaw_prev = q_prev[2::10]
+        yaw_prev = q_prev[L.yaw]
         # Any footprint source: take each yaw reference on the branch nearest the previous yaw.
-        yaw_ref = yaw_prev + _wrap(np.asarray(yaw_ref, float).reshape(self.n) - yaw_prev)
-        self._x_od = np.asarray(x_od, float).copy()
-        self.route = route or self.route
-        self._obstacles_on = collision and self.collision_active(x_od)
-        self._self_on = collision and p.self_collision
-        self._cache_x = None
-        self._evaluations = 0
+        yaw_ref = yaw_prev + _wrap(np.asarray(yaw_ref, float).reshape(L.n) - yaw_prev)
+        x_od = np.asarray(x_od, float).copy()
 
         # SNOPT's decision vector is x - x_origin, x_origin = (q0, x_od, rpy0): its "Major step
         # limit", relative to 1 + ||x||, then means the same anywhere in the world.
-        rpy0 = [0.0, 0.0, self.yaw_o0 if yaw_o_ref is None else yaw_o_ref]
-        self._origin = np.concatenate([self.q0(b_ref, yaw_ref), self._x_od, rpy0])
-        lower, upper = self.lower.copy(), self.upper.copy()
+        rpy0 = [0.0, 0.0, math.radians(self.scenario.object.yaw_deg) if yaw_o_ref is None else yaw_o_ref]
+        lower, upper = self.limits.lower.copy(), self.limits.upper.copy()
         # line_passage:blim, b_ref - nu <= b <= b_ref + nu (the paper's soft use of the footprint
         # plan), widened to hold the previous target's bases up to `base_hold` beyond it, and
         # clipped to what one update can reach: a team behind its plan, or kept off it where the
         # plan asks what the arms cannot do, is led back over several updates. A band without
         # the previous bases made the warm start break the grasp, the fixed budget then ended
         # off the grasp, and the next updates were refused in a row.
-        b_prev = q_prev[self.b_cols]
+        b_prev = q_prev[L.base_xy]
         reach = p.max_joint_step
-        lo, hi = b_ref.ravel() - p.base_tolerance, b_ref.ravel() + p.base_tolerance
-        lower[self.b_cols] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - p.base_hold)), b_prev - reach, b_prev + reach)
-        upper[self.b_cols] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + p.base_hold)), b_prev - reach, b_prev + reach)
-        self.bounds.evaluator().set_bounds(lower - self._origin, upper - self._origin)
+        lo, hi = b_ref - p.base_tolerance, b_ref + p.base_tolerance
+        lower[L.base_xy] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - p.base_hold)), b_prev - reach, b_prev + reach)
+        upper[L.base_xy] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + p.base_hold)), b_prev - reach, b_prev + reach)
+        s = _Solve(
+            x_od=x_od,
+            origin=L.join(self.q0(b_ref, yaw_ref), x_od, rpy0),
+            lower=lower,
+            upper=upper,
+            route=route or self.route,
+            obstacles=collision and self.collision_active(x_od),
+            self_pairs=collision and p.self_collision,
+        )
 
         p_prev, rpy_prev = self.object_pose_of(q_prev)
-        x_prev = np.concatenate([q_prev, p_prev, rpy_prev])
+        x_prev = L.join(q_prev, p_prev, rpy_prev)
         # Warm start: the previous target moved rigidly (bases and object) with the object
         # target's horizontal step, which keeps the grasp exact.
         x_init = x_prev.copy()
-        step = self._x_od[:2] - p_prev[:2]
-        x_init[self.b_cols] += np.tile(step, self.n)
-        x_init[self.nr : self.nr + 2] += step
+        step = x_od[:2] - p_prev[:2]
+        x_init[L.base_xy] += step
+        x_init[L.p_WO][:2] += step
         x_init = np.clip(x_init, lower, upper)
         iterations = p.max_iterations if max_iterations is None else max_iterations
-        result = self.solver.Solve(self.prog, x_init - self._origin, self._solver_options(iterations))
+        prog, v = self._program(s)
+        result = SnoptSolver().Solve(prog, x_init - s.origin, _snopt_options(iterations, p.snopt_step_limit))
         info = int(result.get_solver_details().info)
-        x_snopt = result.GetSolution(self.x) + self._origin
-        raw = float(np.abs(self._evaluate(x_snopt, collision=False)["res"]).max()) if np.all(np.isfinite(x_snopt)) else math.inf
-        x_sol = self._restore_grasp(x_snopt, lower, upper)
-        evaluations = self._evaluations
+        x_snopt = result.GetSolution(v) + s.origin
+        raw = float(np.abs(self._evaluate(s, x_snopt, collision=False)["res"]).max()) if np.all(np.isfinite(x_snopt)) else math.inf
+        x_sol = self._restore_grasp(s, x_snopt)
+        evaluations = s.evaluations
 
-        record = self._record(t_k, x_sol, info, iterations, evaluations)
-        reason = self._failure(record, x_sol, q_prev, lower, upper)
-        prev_error = float(np.linalg.norm(p_prev - self._x_od))
+        record = self._record(s, t_k, x_sol, info, iterations, evaluations)
+        reason = self._failure(s, record, x_sol, q_prev)
+        prev_error = float(np.linalg.norm(p_prev - x_od))
         if not reason and record.object_error > p.object_error_tolerance:
             if record.object_error < prev_error:
                 # The best feasible iterate, flagged: behind a moving target, a fixed budget
@@ -411,69 +476,70 @@ class OnlineIK:
             else:
                 reason = f"object target not reached ({record.object_error:.3f} m)"
         if reason:
-            record = self._record(t_k, x_prev, info, iterations, evaluations)
+            record = self._record(s, t_k, x_prev, info, iterations, evaluations)
             record.success, record.reason = False, reason
         record.grasp_residual_snopt = raw
         record.wall_time = time.perf_counter() - t0
         return record
 
-    def _restore_grasp(self, x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    def _restore_grasp(self, s: _Solve, x: np.ndarray) -> np.ndarray:
         """Up to `GRASP_PROJECTION_STEPS` minimum-norm Gauss-Newton steps onto the grasp constraints
         (rigidp, rigidr) from the budget's last iterate: the budget may stop before feasibility."""
         for _ in range(GRASP_PROJECTION_STEPS):
             if not np.all(np.isfinite(x)):
                 break
-            e = self._evaluate(x, collision=False)
+            e = self._evaluate(s, x, collision=False)
             if np.abs(e["res"]).max() < 1e-6:
                 break
             J = e["J_res"]
-            x = np.clip(x - J.T @ np.linalg.solve(J @ J.T + 1e-9 * np.eye(len(J)), e["res"]), lower, upper)
+            x = np.clip(x - J.T @ np.linalg.solve(J @ J.T + 1e-9 * np.eye(len(J)), e["res"]), s.lower, s.upper)
         return x
 
-    def _failure(self, rec: IKRecord, x: np.ndarray, q_prev: np.ndarray, lower, upper) -> str:
+    def _failure(self, s: _Solve, rec: IKRecord, x: np.ndarray, q_prev: np.ndarray) -> str:
         """Why the solution is not usable as a target at all, or '' when it is."""
         p = self.params
         tol = 1e-6
         if not np.all(np.isfinite(x)):
             return "non-finite solution"
-        if np.any(x < lower - tol) or np.any(x > upper + tol):
+        if np.any(x < s.lower - tol) or np.any(x > s.upper + tol):
             return "bounds violated"
         if rec.grasp_error_p > p.grasp_tolerance or rec.grasp_error_R > p.grasp_tolerance / GRASP_LEVER:
             return f"grasp violated ({rec.grasp_error_p * 1e3:.1f} mm, {math.degrees(rec.grasp_error_R):.2f} deg)"
         if rec.min_distance <= 0.0 or rec.min_self_distance <= 0.0:
             return f"collision (d = {min(rec.min_distance, rec.min_self_distance):.3f} m)"
-        step = np.max(np.abs(x[: self.nr] - q_prev))
+        step = np.max(np.abs(x[self.layout.robots] - q_prev))
         if step > p.max_joint_step:
             return f"jump of {step:.2f} rad/m from the previous target"
         return ""
 
-    def _record(self, t_k: float, x: np.ndarray, info: int, budget: int, evaluations: int) -> IKRecord:
+    def _record(self, s: _Solve, t_k: float, x: np.ndarray, info: int, budget: int, evaluations: int) -> IKRecord:
         """Evaluate every reported quantity at x (double values)."""
+        L = self.layout
         x = np.where(np.isfinite(x), x, 0.0)
-        e = self._evaluate(x, collision=False)
+        e = self._evaluate(s, x, collision=False)
         q = e["q"]
-        plant, ctx = self.plant, self.ctx
-        plant.SetPositions(ctx, q)
-        X_WO = RigidTransform(RollPitchYaw(x[self.nr + 3 :]), x[self.nr : self.nr + 3])
+        team, ctx = self.ik_team.team, self.ik_team.plant_context
+        team.plant.SetPositions(ctx, q)
+        X_WO = RigidTransform(RollPitchYaw(x[L.rpy_WO]), x[L.p_WO])
         err_p, err_R, err_o = 0.0, 0.0, 0.0
-        for r, X_OG, X_EO in zip(self.team.robots, self.team.X_OG, self.X_EO):
+        for r, X_OG, X_EO in zip(team.robots, team.X_OG, self.grasp.X_EO):
             X_WE = r.E.CalcPoseInWorld(ctx)
             X_WG = X_WO.multiply(X_OG)
             err_p = max(err_p, float(np.linalg.norm(X_WE.translation() - X_WG.translation())))
             err_R = max(err_R, float(X_WE.rotation().inverse().multiply(X_WG.rotation()).ToAngleAxis().angle()))
-            err_o = max(err_o, float(np.linalg.norm(X_WE.multiply(X_EO).translation() - self._x_od)))
-        c_posture = float(self.posture_cost.evaluator().Eval((x - self._origin)[self._reg])[0])
+            err_o = max(err_o, float(np.linalg.norm(X_WE.multiply(X_EO).translation() - s.x_od)))
+        c_posture = float(self._posture.Eval((x - s.origin)[L.posture])[0])
         terms = self.routes["analytic"].evaluate(q, e["dq_dx"], True, True)
         return IKRecord(
             t=float(t_k),
-            q_des=x[: self.nr].copy(),
-            p_WO=x[self.nr : self.nr + 3].copy(),
-            rpy_WO=x[self.nr + 3 :].copy(),
+            q_des=x[L.robots].copy(),
+            p_WO=x[L.p_WO].copy(),
+            rpy_WO=x[L.rpy_WO].copy(),
             cost_posture=c_posture,
             cost_object=float(e["c_obj"]),
-            cost_collision=terms.cost_obstacle if self._obstacles_on else 0.0,
-            cost_self=terms.cost_self if self._self_on else 0.0,
-            collision_active=self._obstacles_on,
+            cost_collision=terms.cost_obstacle if s.obstacles else 0.0,
+            cost_self=terms.cost_self if s.self_pairs else 0.0,
+            collision_active=s.obstacles,
             min_distance=terms.min_obstacle,
             min_self_distance=terms.min_self,
             object_error=err_o,
@@ -488,18 +554,16 @@ class OnlineIK:
 
     def collision_terms(self, x: np.ndarray, route: Route, obstacles: bool = True, self_pairs: bool = True):
         """The collision terms (`DistanceTerms`) at decision vector x by one route: for comparisons."""
-        q, dq_dx = self.q_of_x(np.asarray(x, float))
-        return self.routes[route].evaluate(q, dq_dx.copy(), obstacles, self_pairs)
+        q, dq_dx = self.layout.plant_positions(np.asarray(x, float))
+        return self.routes[route].evaluate(q, dq_dx, obstacles, self_pairs)
 
     def plant_positions(self, record: IKRecord) -> np.ndarray:
         """Positions of a team plant built from the same scenario (robots and object) for a record."""
-        q, _ = self.q_of_x(np.concatenate([record.q_des, record.p_WO, record.rpy_WO]))
-        return q.copy()
+        return self.layout.plant_positions(self.layout.join(record.q_des, record.p_WO, record.rpy_WO))[0]
 
     def x_of(self, q_robots: np.ndarray) -> np.ndarray:
         """Decision vector for robot coordinates q (10 N,), the object pose implied by the hands."""
-        p_WO, rpy = self.object_pose_of(q_robots)
-        return np.concatenate([q_robots, p_WO, rpy])
+        return self.layout.join(q_robots, *self.object_pose_of(q_robots))
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

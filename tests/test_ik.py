@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
+from pydrake.math import RollPitchYaw
+
 from mmtrack.collision import Potential
 from mmtrack.ik import OnlineIK, run_references, straight_references
 from mmtrack.scenario import scenario_from_dict
@@ -81,10 +83,10 @@ def test_analytic_distances_are_drakes_query(ik, passage_run):
     route, g = ik.routes["analytic"], ik.ik_team.geometry
     near = records[int(np.argmax([r.cost_collision for r in records]))].q_des
     inside = near.copy()
-    inside[0:2] = [0.0, 0.9]  # robot 0's base centre 0.1 m inside block_north (y >= 0.8)
+    inside[ik.layout.base_xy[0]] = [0.0, 0.9]  # robot 0's base centre 0.1 m inside block_north (y >= 0.8)
     checked = {"apart": 0, "penetrating": 0}
     for q_robots in (near, inside):
-        q, _ = ik.q_of_x(ik.x_of(q_robots))
+        q, _ = ik.layout.plant_positions(ik.x_of(q_robots))
         s, n = route.pairs(q, True, True)
         d = np.concatenate([s.obstacle[2], s.spheres[2], s.object_box[1]])
         query = ik.ik_team.team.scene_graph.get_query_output_port().Eval(ik.ik_team.sg_context)
@@ -109,7 +111,8 @@ def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
     data["task"]["formula"] = data["task"]["formula"].replace("[2.5, 0, 0.6]", f"[{2.5 + d[0]}, {d[1]}, 0.6]")
     moved = OnlineIK(scenario_from_dict(data))
     refs, records = passage_run
-    shift = np.tile(np.r_[d, np.zeros(8)], ik.n)  # the bases' x, y in each robot's 10 coordinates
+    shift = np.zeros(ik.layout.nr)
+    shift[ik.layout.base_xy] = d  # the bases' x, y
     active = [k for k in range(1, len(records)) if records[k].collision_active][:8]
     assert len(active) == 8
     for k in active:
@@ -135,7 +138,7 @@ def test_bases_off_their_band_are_held_not_forced(ik, quick, passage_run):
         rec = ik.solve(refs.t[k], refs.p_WO[k], b_plan, refs.yaw[k], q)
         assert rec.success, rec.reason
         assert rec.object_error < 0.01 and rec.grasp_error_p < GRASP_TOLERANCE
-        b = rec.q_des[ik.b_cols].reshape(-1, 2)
+        b = rec.q_des[ik.layout.base_xy]
         gaps.append(float(np.max(np.abs(b - b_plan)) - nu))  # > 0: outside the band
         q = rec.q_des
     assert 0.0 < gaps[0] <= hold  # held outside the band, within the hold
@@ -147,8 +150,7 @@ def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
     it is nearer than the previous target, else the previous target itself; never a jump."""
     q_prev = ik.q_initial
     x_od = np.array(quick.object.start) + [0.0, 0.0, 1.5]  # 1.5 m above the reach of the arms
-    b_ref = np.array([q_prev[10 * i : 10 * i + 2] for i in range(ik.n)])
-    yaw_ref = q_prev[2::10]
+    b_ref, yaw_ref = q_prev[ik.layout.base_xy], q_prev[ik.layout.yaw]
     errors = [np.linalg.norm(ik.object_pose_of(q_prev)[0] - x_od)]
     held = False
     for _ in range(40):
@@ -163,6 +165,43 @@ def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
         errors.append(rec.object_error)
         q_prev = rec.q_des
     assert held and errors[-1] > quick.ik.object_error_tolerance
+
+
+def test_route_argument_applies_to_one_solve(ik, quick, passage_run):
+    """solve(route="autodiff") uses AutoDiff for that solve only: the next solve without `route`
+    is the default route's solve, bit for bit."""
+    refs, records = passage_run
+    k = next(k for k in range(1, len(records)) if records[k].collision_active)
+    args = (refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], records[k - 1].q_des)
+    autodiff = ik.solve(*args, route="autodiff")
+    default = ik.solve(*args)
+    analytic = ik.solve(*args, route="analytic")
+    assert ik.route == quick.ik.distance_route == "analytic"
+    # The routes agree to ~1e-13 but not bit for bit, so q_des tells which one ran.
+    assert not np.array_equal(autodiff.q_des, analytic.q_des)
+    assert np.array_equal(default.q_des, analytic.q_des) and default.evaluations == analytic.evaluations
+
+
+def test_decision_layout_maps_x_to_the_plant(ik):
+    """Every named part of x lands on the plant coordinate it names; the object pose read back from
+    the plant is x's (p_WO, rpy_WO); dq/dx matches finite differences; join() inverts the slicing."""
+    L, team, ctx = ik.layout, ik.ik_team.team, ik.ik_team.plant_context
+    plant = team.plant
+    rng = np.random.default_rng(1)
+    x = L.join(rng.uniform(-2, 2, L.nr), rng.uniform(-2, 2, 3), rng.uniform([-1.5, -1.4, -3.0], [1.5, 1.4, 3.0]))
+    assert np.array_equal(L.join(x[L.robots], x[L.p_WO], x[L.rpy_WO]), x) and L.nx == len(x) == 10 * L.n + 6
+    q, dq_dx = L.plant_positions(x)
+    assert np.array_equal(q[team.q_indices], x[L.robots])
+    assert np.array_equal(q[[r.q_indices[:2] for r in team.robots]], x[L.base_xy])
+    assert np.array_equal(q[[r.q_indices[2] for r in team.robots]], x[L.yaw])
+    assert np.array_equal(x[L.posture], np.r_[x[L.robots], x[L.rpy_WO]])
+    plant.SetPositions(ctx, q)
+    X_WO = plant.EvalBodyPoseInWorld(ctx, team.object_body)
+    assert np.allclose(X_WO.translation(), x[L.p_WO], atol=1e-12)
+    assert np.allclose(RollPitchYaw(X_WO.rotation()).vector(), x[L.rpy_WO], atol=1e-12)
+    h = 1e-6
+    fd = np.array([(L.plant_positions(x + h * e)[0] - L.plant_positions(x - h * e)[0]) / (2 * h) for e in np.eye(L.nx)]).T
+    assert np.allclose(dq_dx, fd, atol=1e-8)
 
 
 def test_record_fields(passage_run):
