@@ -32,8 +32,8 @@ the previous target. SNOPT works on x - x_origin, x_origin = (q0, x_od, rpy0), s
 "Major step limit" (`IKParams.snopt_step_limit`, ||dx|| <= r (1 + ||x - x_origin||)) bounds the
 steps the same way anywhere in the world: short steps keep the steep collision potential from
 sending the line search back and forth. Costs and constraints are single vectorised evaluators
-that compute the kinematics once per x. Each solve builds its own MathematicalProgram (about
-0.1 ms) whose evaluators are bound to that solve's `_Solve` (targets, origin, bounds, route,
+that compute the kinematics once per x. Each solve builds its own MathematicalProgram (0.1-0.4
+ms) whose evaluators are bound to that solve's `_Solve` (targets, origin, bounds, route,
 active terms, the kinematics cache), so no solve's data stays on the `OnlineIK`. The collision
 terms come from `mmtrack.collision` by either route.
 """
