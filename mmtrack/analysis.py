@@ -17,8 +17,8 @@ import pandas as pd
 from matplotlib.patches import Circle, Polygon
 from mmtrack import stl
 from mmtrack.closed_loop import ClosedLoopResult
-from mmtrack.plan import PlanSamples
 from mmtrack.plotting import plot_world
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.station import Station
 from mmtrack.task import task_formula

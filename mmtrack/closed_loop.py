@@ -23,7 +23,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from mmtrack.ik import IKRecord, OnlineIK
-from mmtrack.plan import PlanSamples
+from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
 from mmtrack.station import Station, make_station
 from mmtrack.team import Team, initial_configuration
