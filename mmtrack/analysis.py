@@ -17,6 +17,7 @@ import pandas as pd
 from matplotlib.patches import Circle, Polygon
 from mmtrack import stl
 from mmtrack.closed_loop import ClosedLoopResult
+from mmtrack.hold import held_values
 from mmtrack.plotting import plot_world
 from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
@@ -84,6 +85,61 @@ def grasp_stretch(team: Team, q: np.ndarray) -> np.ndarray:
     return out
 
 
+# Joint groups of the actuation report, as offsets into each robot's paper-order coordinates.
+JOINT_GROUPS = {"base_xy": (0, 1), "base_yaw": (2,), "arm_joints_1_4": (3, 4, 5, 6), "arm_joints_5_7": (7, 8, 9)}
+JOINT_NAMES = ("base_x", "base_y", "base_yaw") + tuple(f"joint{j}" for j in range(1, 8))
+
+
+@dataclass
+class Actuation:
+    """Torques at the IK rate, (A, 10 N) robot-major paper order, N or N*m: `commanded` is the
+    law eq_passage:control asks at each sample (with the target held over the step before),
+    `applied` what the plant applied (its actuators' effort limits `limit` (10 N,) included)."""
+
+    t: np.ndarray
+    commanded: np.ndarray
+    applied: np.ndarray
+    limit: np.ndarray
+
+    def summary(self) -> dict:
+        """Per joint group: its effort limits, the share of samples at which some joint of the group
+        is at its limit, and the largest commanded / limit ratio."""
+        n = len(self.limit) // 10
+        at_limit = np.abs(self.applied) >= self.limit * (1 - 1e-9)
+        ratio = np.abs(self.commanded) / self.limit
+        out = {}
+        for name, offsets in JOINT_GROUPS.items():
+            cols = [10 * i + o for i in range(n) for o in offsets]
+            out[name] = {
+                "effort_limit": sorted({float(v) for v in self.limit[cols]}),
+                "at_limit_share": float(at_limit[:, cols].any(axis=1).mean()) if len(self.t) else 0.0,
+                "max_commanded_ratio": float(ratio[:, cols].max()) if len(self.t) else 0.0,
+            }
+        return out
+
+    def frame(self) -> pd.DataFrame:
+        """actuation.csv: t, then robot{i}_{joint}_commanded and _applied."""
+        df = pd.DataFrame({"t": self.t})
+        for i in range(len(self.limit) // 10):
+            for j, name in enumerate(JOINT_NAMES):
+                df[f"robot{i}_{name}_commanded"] = self.commanded[:, 10 * i + j]
+                df[f"robot{i}_{name}_applied"] = self.applied[:, 10 * i + j]
+        return df
+
+
+def actuation(result: ClosedLoopResult) -> Actuation:
+    """The run's commanded and applied torques at the IK rate (see `Actuation`)."""
+    team, controller = result.team, result.station.controller
+    u_idx = team.actuator_indices
+    ik_t = np.array([s.t for s in result.ik_steps])
+    ik_q = np.array([s.q_des for s in result.ik_steps])
+    t = result.actuation_t
+    x = result.x[np.clip(np.searchsorted(result.t, t - 1e-9), 0, len(result.t) - 1)]
+    q_des = held_values(np.maximum(t - 1e-9, 0.0), ik_t, ik_q)  # the update at t_k follows the step ending at t_k
+    commanded = np.array([controller.torques(xk, qk) for xk, qk in zip(x, q_des)]).reshape(len(t), len(u_idx))
+    return Actuation(t, commanded, result.actuation[:, u_idx], team.plant.GetEffortUpperLimits()[u_idx])
+
+
 @dataclass
 class Execution:
     """The judged closed-loop run: what summary.json reports after the plan's keys (same names).
@@ -113,6 +169,8 @@ class Execution:
     ik_solve_ms_p50: float | None
     ik_solve_ms_p99: float | None
     ik_wait_s: float  # time the simulation waited for the IK
+    contacts: dict  # forbidden contacts at every physics step (`mmtrack.contacts.ContactRecord.summary`)
+    actuation: dict  # per joint group (`Actuation.summary`)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -120,11 +178,12 @@ class Execution:
 
 @dataclass
 class RunReport:
-    """The judged run: its figures and a 10 Hz time-series log."""
+    """The judged run: its figures, a 10 Hz time-series log and the torques at the IK rate."""
 
     execution: Execution
     log: pd.DataFrame
     distances: DistanceSeries
+    actuation: Actuation
 
 
 def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sample_period: float = 0.1) -> RunReport:
@@ -152,6 +211,7 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     except stl.STLError as e:
         rho_note = str(e)
     ik = [s for s in result.ik_steps if s.k > 0]
+    torques = actuation(result)
     solve_ms = 1000.0 * np.array([s.record.wall_time for s in ik], float)
     ik_failures = int(sum(not s.record.success for s in ik))
     execution = Execution(
@@ -176,6 +236,8 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
         ik_solve_ms_p50=float(np.nanpercentile(solve_ms, 50)) if len(ik) else None,
         ik_solve_ms_p99=float(np.nanpercentile(solve_ms, 99)) if len(ik) else None,
         ik_wait_s=round(result.ik_wait_s, 3),
+        contacts=result.contacts.summary(),
+        actuation=torques.summary(),
     )
     log = pd.DataFrame({"t": ts})
     for j, c in enumerate("xyz"):
@@ -193,7 +255,7 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     for key in ("cost_collision", "wall_time", "success"):
         vals = np.array([np.nan if s.record is None else float(getattr(s.record, key)) for s in result.ik_steps])
         log[f"ik_{key}"] = vals[np.clip(np.searchsorted(ik_t, ts, side="right") - 1, 0, len(ik_t) - 1)]
-    return RunReport(execution, log, dist)
+    return RunReport(execution, log, dist, torques)
 
 
 def is_success(e: Execution) -> tuple[bool, list[str]]:
@@ -211,6 +273,10 @@ def is_success(e: Execution) -> tuple[bool, list[str]]:
         why.append(f"collision with an obstacle: {e.min_obstacle_pair} ({e.min_obstacle_distance_m:.3f} m)")
     if e.min_self_distance_m <= 0:
         why.append(f"self collision: {e.min_self_pair} ({e.min_self_distance_m:.3f} m)")
+    c = e.contacts
+    if c["count"]:
+        why.append(f"{c['count']} contact samples at the physics steps, first at t = {c['first_time_s']:.3f} s, deepest "
+                   f"{1000 * c['deepest_penetration_m']:.1f} mm ({c['deepest_pair']})")
     return not why, why
 
 

@@ -22,6 +22,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
+from mmtrack.contacts import ContactMonitor, ContactRecord
 from mmtrack.ik import IKRecord, OnlineIK
 from mmtrack.references import PlanSamples
 from mmtrack.scenario import Scenario
@@ -144,12 +145,16 @@ class IKUpdate(LeafSystem):
 
 @dataclass
 class ClosedLoopResult:
-    """What a closed-loop simulation logged: plant states at `t` and every IK update."""
+    """What a closed-loop simulation logged: plant states at `t`, the applied actuation at the IK
+    rate, every IK update and every forbidden contact at every physics step."""
 
     station: Station  # the simulated world
     t: np.ndarray  # (T,) s
     x: np.ndarray  # (T, nq + nv) plant states
+    actuation_t: np.ndarray  # (A,) s, every 1 / ik.rate_hz
+    actuation: np.ndarray  # (A, n_actuators) N or N*m the plant applied over the step before, effort limits included
     ik_steps: list[IKStep]
+    contacts: ContactRecord
     wall_time_s: float
     ik_wait_s: float
     interrupted: bool
@@ -181,7 +186,10 @@ def simulate_closed_loop(scenario: Scenario, plan: PlanSamples, until: float | N
     with IKPipeline(scenario, plan, q0, n_steps, workers=workers) as pipeline:
         ik = builder.AddSystem(IKUpdate(pipeline, q0, scenario.ik.rate_hz))
         builder.Connect(ik.q_des_port, station.GetInputPort("q_des"))
+        monitor = builder.AddSystem(ContactMonitor(station.team))
+        builder.Connect(station.GetOutputPort("contact_results"), monitor.contact_results_port)
         logger = LogVectorOutput(station.GetOutputPort("state"), builder, log_period)
+        actuation = LogVectorOutput(station.GetOutputPort("actuation"), builder, 1.0 / scenario.ik.rate_hz)
         sim = Simulator(builder.Build())
         ApplySimulatorConfig(scenario.simulation.simulator, sim)
         if meshcat is not None:
@@ -200,6 +208,6 @@ def simulate_closed_loop(scenario: Scenario, plan: PlanSamples, until: float | N
         if meshcat is not None:
             meshcat.StopRecording()
             meshcat.PublishRecording()
-        log = logger.FindLog(sim.get_context())
-        return ClosedLoopResult(station, log.sample_times().copy(), log.data().T.copy(), list(ik.steps),
-                                wall, ik.wait_s, interrupted)
+        log, u = logger.FindLog(sim.get_context()), actuation.FindLog(sim.get_context())
+        return ClosedLoopResult(station, log.sample_times().copy(), log.data().T.copy(), u.sample_times().copy(),
+                                u.data().T.copy(), list(ik.steps), monitor.record, wall, ik.wait_s, interrupted)

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -79,6 +81,7 @@ def write_run_outputs(folder: Path, scenario: Scenario, result, report: analysis
     figures = folder / "figures"
     figures.mkdir(exist_ok=True)
     report.log.to_csv(folder / "log.csv", index=False)
+    report.actuation.frame().to_csv(folder / "actuation.csv", index=False)
     _save(analysis.fig_collision_cost(report.log), figures / "collision_cost.png")
     _save(analysis.fig_object_error(report.log), figures / "object_position_error.png")
     _save(analysis.fig_object_tracking(report.log), figures / "object_trajectory_tracking.png")
@@ -102,18 +105,30 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
-def progress_bar(total: float, disable: bool = False):
-    """A tqdm bar over simulated seconds showing the real-time factor and the last IK solve time."""
+def progress_bar(total: float, disable: bool = False, stream: TextIO | None = None):
+    """Progress over simulated seconds with the real-time factor and the last IK solve time: a tqdm
+    bar on a terminal; on anything else (a log file, a pipe) one plain line every 10 % instead of
+    the bar's carriage-return frames. Returns (closable, update(t_sim, wall_s, last_step))."""
     from tqdm import tqdm
 
-    bar = tqdm(total=round(total, 1), unit="sim s", disable=disable, dynamic_ncols=True, mininterval=0.5,
+    stream = sys.stderr if stream is None else stream
+    interactive = stream.isatty()
+    bar = tqdm(total=round(total, 1), unit="sim s", disable=disable or not interactive, dynamic_ncols=True,
+               mininterval=0.5, file=stream,
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}{postfix}]")
+    next_line = [0.1 * total]
 
     def update(t_sim: float, wall_s: float, step) -> None:
-        bar.n = round(t_sim, 1)
         ms = 0.0 if step.record is None else 1000.0 * step.record.wall_time
-        bar.set_postfix_str(f"RTF {t_sim / max(wall_s, 1e-9):.2f}, IK {ms:.0f} ms", refresh=False)
-        bar.refresh()
+        rtf = t_sim / max(wall_s, 1e-9)
+        if interactive:
+            bar.n = round(t_sim, 1)
+            bar.set_postfix_str(f"RTF {rtf:.2f}, IK {ms:.0f} ms", refresh=False)
+            bar.refresh()
+        elif not disable and t_sim >= next_line[0] - 1e-9:
+            print(f"simulated {t_sim:.1f}/{total:.1f} s ({100 * t_sim / total:.0f} %), RTF {rtf:.2f}, IK {ms:.0f} ms, "
+                  f"{wall_s:.0f} s elapsed", file=stream, flush=True)
+            next_line[0] += 0.1 * total
 
     return bar, update
 

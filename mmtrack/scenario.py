@@ -35,7 +35,7 @@ from mmtrack.geometry import (
     signed_distance_prism,
 )
 
-_STRICT = ConfigDict(extra="forbid", frozen=True, strict=False)
+_STRICT = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
 
 class ScenarioError(ValueError):
     """Bad scenario input; `str()` is one line: `field: reason`."""
@@ -308,6 +308,9 @@ def _drake_config(schema: type, defaults: Callable[[], Any], choices: dict[str, 
                 except (ValueError, RuntimeError) as e:
                     raise ValueError(f"{key}: {str(e).splitlines()[0]}") from None
         config = yaml_load_typed(schema=schema, data=yaml.safe_dump(value), defaults=defaults())
+        for key in fields:
+            if isinstance(getattr(config, key), float) and not math.isfinite(getattr(config, key)):
+                raise ValueError(f"{key}: must be a finite number")
         problem = check(config)
         if problem:
             raise ValueError(problem)
@@ -366,7 +369,7 @@ SimulatorConfigField = _drake_config(SimulatorConfig, SimulatorConfig,
 VisualizationConfigField = _drake_config(VisualizationConfig, _visualization_defaults, {}, _check_visualization)
 
 
-@dataclass(config=ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True))
+@dataclass(config=ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True, allow_inf_nan=False), eq=False)
 class SimulationParams:
     """The Drake simulation, in Drake's own config types (their YAML field names; see Drake's docs):
 
@@ -379,6 +382,11 @@ class SimulationParams:
     plant: PlantConfig = field(default_factory=_plant_defaults)
     simulator: SimulatorConfigField = field(default_factory=SimulatorConfig)
     visualization: VisualizationConfigField = field(default_factory=_visualization_defaults)
+
+    def __eq__(self, other: object) -> bool:  # Drake's config structs compare by identity: compare their YAML
+        fields = ("plant", "simulator", "visualization")
+        return isinstance(other, SimulationParams) and all(
+            yaml_dump_typed(getattr(self, f)) == yaml_dump_typed(getattr(other, f)) for f in fields)
 
 
 @dataclass(config=_STRICT)
@@ -461,6 +469,24 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario_from_dict(data, source=str(path))
 
 
+# The largest plant steps measured stable (quick.yaml held still for 1 s, drift < 1 mm): the bushing
+# grasp at its default 1e5 N/m, 200 N*s/m at 2 ms (2.5 ms diverges: the plant integrates force
+# elements explicitly), the weld (a SAP constraint, implicit) at 10 ms.
+BUSHING_MAX_STEP = 2.0e-3  # s
+WELD_MAX_STEP = 1.0e-2  # s
+
+
+def max_time_step(team: TeamSpec) -> float:
+    """The largest stable discrete step (s) for the team's grasp: for the bushing, the measured
+    BUSHING_MAX_STEP scaled as an explicit spring (1 / sqrt(k)) and damper (1 / c) from the defaults."""
+    if team.grasp_model == "weld":
+        return WELD_MAX_STEP
+    b, d = team.bushing, BushingSpec()
+    k = math.sqrt(d.translational_stiffness / b.translational_stiffness)
+    c = d.translational_damping / b.translational_damping if b.translational_damping > 0 else 1.0
+    return BUSHING_MAX_STEP * min(1.0, k, c)
+
+
 def check_world(s: Scenario) -> None:
     """Geometric checks that need the whole scenario: obstacles inside the workspace, object start free."""
     (x0, x1), (y0, y1) = s.workspace.x, s.workspace.y
@@ -478,6 +504,12 @@ def check_world(s: Scenario) -> None:
     for i, obs in enumerate(s.obstacles):
         if obs.signed_distance(p0) <= 0.0:
             raise ScenarioError("object.start", f"object start is inside obstacle {obs.name!r}")
+    if p0[2] - 0.5 * s.object.size[2] < 0.0:
+        raise ScenarioError("object.start", f"the object's bottom (z = {p0[2] - 0.5 * s.object.size[2]:.3g} m) is below the floor")
+    dt, dt_max = s.simulation.plant.time_step, max_time_step(s.team)
+    if dt > dt_max:
+        raise ScenarioError("simulation.plant.time_step", f"{dt:g} s exceeds {dt_max:.3g} s, the largest step the "
+                            f"{s.team.grasp_model} grasp stays stable with (see mmtrack.scenario.max_time_step)")
     th = math.radians(s.team.formation_angle_deg) + 2 * np.pi * np.arange(s.team.n_robots) / s.team.n_robots
     r = s.team.grasp_radius
     if np.any(np.abs(r * np.cos(th)) > 0.5 * s.object.size[0]) or np.any(np.abs(r * np.sin(th)) > 0.5 * s.object.size[1]):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from mmtrack.scenario import Scenario, ScenarioError
-from mmtrack.stl import Formula, STLError, Waypoint, _fmt, waypoints
+from mmtrack.stl import Formula, STLError, Waypoint, _fmt, predicates, waypoints
 from mmtrack.stl_parser import ParseError, parse_formula
 
 
@@ -58,4 +58,24 @@ def check_task(scenario: Scenario) -> list[str]:
     lines = [f"task: {len(wps)} waypoint{'s' if len(wps) != 1 else ''}, formula horizon {_fmt(phi.horizon)} s (task horizon {_fmt(task.horizon)} s)"]
     if tightest[1]:
         lines.append(f"task: tightest straight-line speed {tightest[0]:.3g} m/s of {task.max_object_speed:g} ({tightest[1]})")
-    return lines
+    return lines + check_margins(scenario, phi)
+
+
+def check_margins(scenario: Scenario, phi: Formula) -> list[str]:
+    """MAPS^2's margins against the reach predicates' radii r (robustness at most r, at the centre).
+
+    A `robustness_margin` >= r can never be met: ScenarioError. A `descent_margin` >= r is
+    allowed and explained: the descent's hinge max(0, m - p) never reaches zero there, so each
+    sample descends towards the waypoint's centre for all `descent_steps` (slack for tracking).
+    """
+    m = scenario.maps2
+    reach = [p for p in predicates(phi) if p.radius is not None]
+    for p in reach:
+        if m.robustness_margin >= p.radius:
+            raise ScenarioError("maps2.robustness_margin", f"{m.robustness_margin:g} m is not below the radius "
+                                f"{p.radius:g} m of {p.text}: no trajectory can reach that robustness")
+    deep = sorted({p.radius for p in reach if m.descent_margin >= p.radius})
+    if not deep:
+        return []
+    return [f"maps2: descent_margin {m.descent_margin:g} m >= reach radius {', '.join(f'{r:g}' for r in deep)} m: "
+            "samples descend towards those waypoints' centres (the hinge never reaches zero)"]

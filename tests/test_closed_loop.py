@@ -20,7 +20,7 @@ SUMMARY_KEYS = {
     "scenario", "seed", "n_robots", "sim_time_s", "wall_time_s", "real_time_factor", "stl_robustness_plan",
     "stl_robustness_executed", "min_obstacle_distance_m", "min_self_distance_m", "object_position_error_max_m",
     "object_position_error_rms_m", "base_tracking_error_max_m", "grasp_stretch_max_m", "ik_solves", "ik_failures",
-    "ik_solve_ms_p50", "ik_solve_ms_p99", "maps2_time_s", "footprint_time_s", "success",
+    "ik_solve_ms_p50", "ik_solve_ms_p99", "maps2_time_s", "footprint_time_s", "success", "contacts", "actuation",
 }
 
 
@@ -41,8 +41,13 @@ def test_run_quick_in_full(tmp_path):
     assert summary["min_obstacle_distance_m"] > 0 and summary["min_self_distance_m"] > 0
     assert summary["grasp_stretch_max_m"] < 0.01
     assert summary["ik_solves"] == 199
+    assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20000
+    assert set(summary["actuation"]) == {"base_xy", "base_yaw", "arm_joints_1_4", "arm_joints_5_7"}
+    assert summary["actuation"]["arm_joints_5_7"]["effort_limit"] == [12.0]
+    torques = np.genfromtxt(out / "actuation.csv", delimiter=",", names=True)
+    assert len(torques) == 201 and np.all(np.abs(torques["robot0_joint1_applied"]) <= 87.0 + 1e-9)
     for name in ("object_trajectory.csv", "maps2_samples.csv", "base_trajectories.csv", "plan_summary.json",
-                 "log.csv", "recording.html"):
+                 "log.csv", "actuation.csv", "recording.html"):
         assert (out / name).is_file(), name
     for fig in ("maps2_postprocessing", "footprints", "collision_cost", "object_position_error",
                 "object_trajectory_tracking", "base_footprint_tracking", "snapshots"):

@@ -132,6 +132,26 @@ def _missing_formula():
 
 
 BAD.append(("missing required field", _missing_formula(), "task.formula", "required field is missing"))
+# Issue 14's inputs that used to slip through, and the simulation section (Drake's config types).
+SLIPPED = [
+    ("infinite size", _edit(["object", "size"], [float("inf"), 0.5, 0.1]), "object.size[0]", "finite"),
+    ("nan mass", _edit(["object", "mass"], float("nan")), "object.mass", "finite"),
+    ("time step too large", _edit(["simulation"], {"plant": {"time_step": 5.0}}), "simulation.plant.time_step",
+     "exceeds 0.002 s"),
+    ("weld allows larger steps, not huge ones", _edit(["team", "grasp_model"], "weld") | {"simulation": {"plant": {"time_step": 0.05}}},
+     "simulation.plant.time_step", "exceeds 0.01 s"),
+    ("infinite time step", _edit(["simulation"], {"plant": {"time_step": float("inf")}}), "simulation.plant.time_step",
+     "finite"),
+    ("zero time step", _edit(["simulation"], {"plant": {"time_step": 0.0}}), "simulation.plant.time_step", "positive"),
+    ("unknown plant key", _edit(["simulation"], {"plant": {"timestep": 0.001}}), "simulation.plant.timestep", "unknown key"),
+    ("bad contact model", _edit(["simulation"], {"plant": {"contact_model": "soft"}}), "simulation.plant.contact_model",
+     "not one of"),
+    ("bad integrator", _edit(["simulation"], {"simulator": {"integration_scheme": "rk9"}}),
+     "simulation.simulator.integration_scheme", "not one of"),
+    ("old time_step key", _edit(["simulation"], {"time_step": 0.001}), "simulation.time_step", "unknown key"),
+    ("start below the floor", _edit(["object", "start"], [-2.5, 0.0, -0.2]), "object.start", "below the floor"),
+]
+BAD += SLIPPED
 
 
 @pytest.mark.parametrize("label,data,field,reason", BAD, ids=[b[0] for b in BAD])
@@ -150,6 +170,27 @@ def test_cli_bad_input_exit_2_one_line(tmp_path, capsys, label, data, field, rea
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith(f"mmtrack: error: {field}:")
+
+
+@pytest.mark.parametrize("label,data,field,reason", SLIPPED, ids=[b[0] for b in SLIPPED])
+def test_cli_slipped_inputs_exit_2_one_line(tmp_path, capsys, label, data, field, reason):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"mmtrack: error: {field}:") and reason in err
+
+
+def test_margins_against_reach_radius(tmp_path, capsys):
+    """A robustness margin at the reach radius can never be met (exit 2); a descent margin beyond it is explained."""
+    path = tmp_path / "margin.yaml"
+    path.write_text(yaml.safe_dump(_edit(["maps2"], {"robustness_margin": 0.25})))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("mmtrack: error: maps2.robustness_margin: 0.25 m is not below")
+    path.write_text(yaml.safe_dump(_edit(["maps2"], {"descent_margin": 0.3})))
+    assert main(["check", str(path)]) == 0
+    assert "samples descend towards those waypoints' centres" in capsys.readouterr().out
 
 
 def test_malformed_yaml(tmp_path, capsys):
