@@ -23,7 +23,7 @@ the functions defined in .py files, or in the cells tagged `exercise` of noteboo
 """
 from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
-from mmtrack.exercises.held_target import check_zero_order_hold, held_reference
+from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
 from mmtrack.exercises.payload_pd_law import check_pd_law, tcp_jacobian
 from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
@@ -43,6 +43,5 @@ __all__ = [
     "check_superellipse",
     "check_until_robustness",
     "check_zero_order_hold",
-    "held_reference",
     "tcp_jacobian",
 ]

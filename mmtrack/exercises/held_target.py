@@ -6,12 +6,7 @@ from typing import Callable
 import numpy as np
 
 from mmtrack.exercises.report import Report, call_student, checker, fmt, mistake_hint, student_array
-
-
-def held_reference(t: np.ndarray, update_times: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """The paper's hold (Section 4.4): q_des(t) = q_des[k] for t in [t_k, t_k+1), the last one after t_K."""
-    k = np.searchsorted(update_times, t, side="right") - 1
-    return np.asarray(targets, float)[k]
+from mmtrack.hold import held_values
 
 
 @checker("zero-order hold of the IK targets")
@@ -46,5 +41,5 @@ def check_zero_order_hold(fn: Callable, report: Report, rng: np.random.Generator
                     targets[np.clip(np.searchsorted(times, t, side="right"), None, len(times) - 1)],
             },
         )
-        if not report.close(f"{where}, the held targets", got, held_reference(t, times, targets), tol=1e-12, hint=hint):
+        if not report.close(f"{where}, the held targets", got, held_values(t, times, targets), tol=1e-12, hint=hint):
             return
