@@ -22,9 +22,9 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from mmtrack.control import ControlLaw, PdGravityLaw, gains
 from mmtrack.disturbances import Disturbance
 from mmtrack.hold import add_held_reference
-from mmtrack.panda import ARM_JOINTS, Q_READY, add_panda
+from mmtrack.panda import ARM_JOINTS, Q_READY, add_panda, effort_limits
 from mmtrack.scenario import ControllerParams, Scenario
-from mmtrack.team import add_mobile_base, new_plant
+from mmtrack.team import BASE_EFFORT, add_mobile_base, new_plant
 
 
 def _arm_plant(scenario: Scenario, mobile: bool, time_step: float) -> tuple[MultibodyPlant, list]:
@@ -78,6 +78,12 @@ class Arm:
     def q_nominal(self) -> np.ndarray:
         """The ready posture (base at the origin for the mobile arm), paper order."""
         return np.concatenate([np.zeros(3), Q_READY]) if self.mobile else Q_READY.copy()
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """The actuators' effort limits (N*m; the base's N, N, N*m as the team's), paper order."""
+        arm = np.array([effort_limits()[name] for name in ARM_JOINTS])
+        return np.concatenate([BASE_EFFORT, arm]) if self.mobile else arm
 
     @property
     def q_limits(self) -> tuple[np.ndarray, np.ndarray]:

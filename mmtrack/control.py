@@ -92,6 +92,28 @@ class PdGravityLaw:
         return pd_gravity_torques(plant, context, q_des, self.kp, self.kv, self.q_indices, self.v_indices)
 
 
+@dataclass
+class SaturatedLaw:
+    """`law`'s torques clipped to the actuators' effort limits, |tau_k| <= limit_k (N*m or N), as
+    the plant applies them (its PD actuators clamp to the URDF's limits). Saturation breaks the
+    paper's bound: V_dot = -edot' K_v edot + edot' (tau_sat - tau), positive where a saturated
+    joint brakes (see `mmtrack.lyapunov.saturation_study`)."""
+
+    law: ControlLaw
+    limit: np.ndarray
+
+    @property
+    def kp(self) -> np.ndarray:
+        return self.law.kp
+
+    @property
+    def kv(self) -> np.ndarray:
+        return self.law.kv
+
+    def __call__(self, plant: MultibodyPlant, context, q_des: np.ndarray) -> np.ndarray:
+        return np.clip(self.law(plant, context, q_des), -self.limit, self.limit)
+
+
 class PdGravityController(LeafSystem):
     """eq_passage:control for the whole team.
 

@@ -36,7 +36,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.arm import Arm, Trajectory, paper_law, sample_initial_states, simulate_arm
-from mmtrack.control import ControlLaw, gains, scaled_params
+from mmtrack.control import ControlLaw, SaturatedLaw, gains, scaled_params
 from mmtrack.disturbances import Disturbance, DisturbanceKind, SinusoidalDisturbance, make_disturbance
 from mmtrack.hold import add_held_reference
 from mmtrack.scenario import ControllerParams, Scenario
@@ -152,6 +152,37 @@ def lyapunov_study(
             dict(run=i, V0=s.V.iloc[0], e_final=s.e_norm.iloc[-1], rate=convergence_rate(s), rate_linear=predicted)
             | dataclasses.asdict(check_lyapunov(s))
         )
+    return pd.DataFrame(rows)
+
+
+def saturation_study(arm: Arm, law: ControlLaw, joint_errors: list[float] = (0.005, 0.02, 0.1, 0.3),
+                     duration: float = 1.5, settle_tol: float = 1e-3) -> pd.DataFrame:
+    """What the actuators' effort limits do to the Lyapunov argument: from rest at
+    q_nominal + e0 on every joint, `law` with ideal actuators and clipped to `arm.effort_limits`
+    (`SaturatedLaw`). One row per (e0, saturated): `at_limit_share` (samples with some joint at its
+    limit), `max_ratio` (max |tau| / limit of the unclipped law along the run), `model_violation`
+    (max (V_dot - bound) / scale, bound = -edot' K_v edot: > 0 once saturation brakes too little),
+    `overshoot` (max over joints of the largest excursion past q_des, rad) and `settle_s` (first
+    time ||e|| stays below `settle_tol`; NaN if it does not within `duration`)."""
+    sat = SaturatedLaw(law, arm.effort_limits)
+    rows = []
+    for e0 in joint_errors:
+        q0 = arm.q_nominal + e0
+        for saturated, used in ((False, law), (True, sat)):
+            traj = simulate_arm(arm, used, q0, duration=duration, sample_dt=max(arm.time_step, 1e-3))
+            series = lyapunov_series(arm, used, traj)
+            ideal = np.array([law(arm.plant, arm.set_state(q, v), qd) for q, v, qd in zip(traj.q, traj.v, traj.q_des)])
+            e = traj.e
+            settled = np.flatnonzero(np.linalg.norm(e, axis=1) >= settle_tol)
+            settle = traj.t[settled[-1] + 1] if len(settled) and settled[-1] + 1 < len(traj.t) else (0.0 if not len(settled) else np.nan)
+            rows.append(dict(
+                e0=e0, saturated=saturated,
+                at_limit_share=float((np.abs(ideal) >= arm.effort_limits).any(axis=1).mean()),
+                max_ratio=float(np.max(np.abs(ideal) / arm.effort_limits)),
+                model_violation=check_lyapunov(series).model_violation,
+                overshoot=float(np.max(-e * np.sign(e0))) if e0 else 0.0,
+                settle_s=float(settle),
+            ))
     return pd.DataFrame(rows)
 
 
