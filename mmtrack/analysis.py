@@ -15,8 +15,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.patches import Circle, Polygon
+
 from mmtrack import stl
 from mmtrack.closed_loop import ClosedLoopResult
+from mmtrack.geometry import closest_points, segments_cross
 from mmtrack.hold import held_values
 from mmtrack.plotting import plot_world
 from mmtrack.references import PlanSamples
@@ -140,6 +142,48 @@ def actuation(result: ClosedLoopResult) -> Actuation:
     return Actuation(t, commanded, result.actuation[:, u_idx], team.plant.GetEffortUpperLimits()[u_idx])
 
 
+@dataclass(frozen=True)
+class Passage:
+    """One crossing of a narrow passage (a gap between two obstacles narrower than the nominal
+    formation): when the executed object crossed the gap's narrowest segment, and the nearest any
+    robot or object geometry came to an obstacle while the team was there (10 Hz series, m)."""
+
+    between: str  # "a | b", the two obstacles
+    width_m: float
+    time_s: float
+    min_distance_m: float
+    nearest_pair: str
+
+
+def passages(scenario: Scenario, log: pd.DataFrame, distances: DistanceSeries) -> list[Passage]:
+    """Every crossing of a gap narrower than the nominal formation's diameter by the executed
+    object path, in time order; "there" is while the object is within the formation's reach
+    (formation radius + base radius + 0.5 m) of the gap's middle."""
+    team = scenario.team
+    narrow = 2 * (team.formation_radius + team.base.radius)
+    reach = team.formation_radius + team.base.radius + 0.5
+    p, t = log[["object_x", "object_y"]].to_numpy(), log.t.to_numpy()
+    out = []
+    obstacles = scenario.obstacles
+    for i, a in enumerate(obstacles):
+        for b in obstacles[i + 1:]:
+            qa, qb = closest_points(a.footprint, b.footprint)
+            width = float(np.linalg.norm(qb - qa))
+            if not 1e-9 < width < narrow:
+                continue
+            for k in range(len(p) - 1):
+                if not segments_cross(p[k], p[k + 1], qa, qb):
+                    continue
+                u, r = qb - qa, p[k:k + 2] - qa
+                d = np.abs(u[0] * r[:, 1] - u[1] * r[:, 0]) / width  # the two samples' distances to the gap's line
+                tc = float(t[k] + (t[k + 1] - t[k]) * d[0] / max(d.sum(), 1e-12))
+                near = np.linalg.norm(p - 0.5 * (qa + qb), axis=1) < reach
+                near &= np.abs(t - tc) < 60.0  # this visit, not a later one
+                j = int(np.flatnonzero(near)[np.argmin(distances.obstacle[near])])
+                out.append(Passage(f"{a.name} | {b.name}", width, tc, float(distances.obstacle[j]), distances.obstacle_pair[j]))
+    return sorted(out, key=lambda q: q.time_s)
+
+
 @dataclass
 class Execution:
     """The judged closed-loop run: what summary.json reports after the plan's keys (same names).
@@ -171,6 +215,7 @@ class Execution:
     ik_wait_s: float  # time the simulation waited for the IK
     contacts: dict  # forbidden contacts at every physics step (`mmtrack.contacts.ContactRecord.summary`)
     actuation: dict  # per joint group (`Actuation.summary`)
+    passages: list[dict]  # `Passage` fields, one per crossing in time order
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -238,6 +283,7 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
         ik_wait_s=round(result.ik_wait_s, 3),
         contacts=result.contacts.summary(),
         actuation=torques.summary(),
+        passages=[],
     )
     log = pd.DataFrame({"t": ts})
     for j, c in enumerate("xyz"):
@@ -255,6 +301,7 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     for key in ("cost_collision", "wall_time", "success"):
         vals = np.array([np.nan if s.record is None else float(getattr(s.record, key)) for s in result.ik_steps])
         log[f"ik_{key}"] = vals[np.clip(np.searchsorted(ik_t, ts, side="right") - 1, 0, len(ik_t) - 1)]
+    execution.passages = [dataclasses.asdict(q) for q in passages(scenario, log, dist)]
     return RunReport(execution, log, dist, torques)
 
 
@@ -340,8 +387,9 @@ def passage_times(scenario: Scenario, log: pd.DataFrame, near: float = 1.5, n_ma
     return sorted(float(log.t.iloc[k]) for k in best)
 
 
-def fig_snapshots(scenario: Scenario, team: Team, t: np.ndarray, q: np.ndarray, times: list[float]) -> plt.Figure:
-    """Top-view snapshots of the team (bases, arm links, object) at the given times."""
+def fig_snapshots(scenario: Scenario, team: Team, t: np.ndarray, q: np.ndarray, times: list[float],
+                  titles: list[str] | None = None) -> plt.Figure:
+    """Top-view snapshots of the team (bases, arm links, object) at the given times (titled `titles`)."""
     n = max(1, len(times))
     cols = min(3, n)
     rows = math.ceil(n / cols)
@@ -365,7 +413,7 @@ def fig_snapshots(scenario: Scenario, team: Team, t: np.ndarray, q: np.ndarray, 
         p = X_WO.translation()
         ax.set_xlim(p[0] - 2.2, p[0] + 2.2)
         ax.set_ylim(p[1] - 2.2, p[1] + 2.2)
-        ax.set_title(f"t = {tk:.1f} s", fontsize=9)
+        ax.set_title(titles[times.index(tk)] if titles else f"t = {tk:.1f} s", fontsize=9)
     for ax in list(axes.flat)[len(times):]:
         ax.axis("off")
     fig.tight_layout()

@@ -62,7 +62,7 @@ from scipy.optimize import minimize
 
 from mmtrack.evaluators import drake_evaluator
 from mmtrack.formation import nominal_base_positions, pair_distances
-from mmtrack.geometry import polygon_area, signed_distance_polygon
+from mmtrack.geometry import closest_points, polygon_area, segments_cross, signed_distance_polygon
 from mmtrack.scenario import FootprintParams, Scenario, ScenarioError
 
 REACH_SLACK = 1.0  # m beyond the nominal formation radius within which obstacle rows are kept
@@ -312,27 +312,6 @@ def _time_span(times: np.ndarray) -> str:
     return f"t = {times.min():.1f} s" if np.ptp(times) < 1e-9 else f"t = {times.min():.1f}-{times.max():.1f} s"
 
 
-def _closest_points(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Closest points (on A, on B) between two disjoint convex polygons: the best vertex-edge pair."""
-    best, pair = np.inf, (A[0], B[0])
-    for P, Q, flip in ((A, B, False), (B, A, True)):
-        e = np.roll(Q, -1, 0) - Q
-        for v in P:
-            s = np.clip(np.einsum("mk,mk->m", v - Q, e) / np.einsum("mk,mk->m", e, e), 0, 1)
-            c = Q + s[:, None] * e
-            j = int(np.argmin(np.linalg.norm(c - v, axis=1)))
-            if np.linalg.norm(c[j] - v) < best:
-                best, pair = float(np.linalg.norm(c[j] - v)), ((c[j], v) if flip else (v, c[j]))
-    return pair
-
-
-def _segments_intersect(p0, p1, q0, q1) -> bool:
-    def orient(a, b, c):
-        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-
-    return orient(p0, p1, q0) * orient(p0, p1, q1) <= 0 and orient(q0, q1, p0) * orient(q0, q1, p1) <= 0
-
-
 def _check_a_priori(pr: _Problem) -> None:
     """Infeasibility that needs no solver: start formation, object speed, passages too narrow."""
     prm, s = pr.params, pr.scenario
@@ -360,11 +339,11 @@ def _check_a_priori(pr: _Problem) -> None:
     for l in range(len(pr.ses)):
         for m in range(l + 1, len(pr.ses)):
             A, B = pr.ses[l].polygon, pr.ses[m].polygon
-            qa, qb = _closest_points(A, B)
+            qa, qb = closest_points(A, B)
             width = float(np.linalg.norm(qb - qa))
             if width < 1e-9:
                 continue
-            crossing = [k for k in range(pr.K) if _segments_intersect(pr.p[k, :2], pr.p[k + 1, :2], qa, qb)]
+            crossing = [k for k in range(pr.K) if segments_cross(pr.p[k, :2], pr.p[k + 1, :2], qa, qb)]
             if not crossing:
                 continue
             names = (pr.ses[l].name, pr.ses[m].name)

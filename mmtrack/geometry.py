@@ -18,11 +18,27 @@ def polygon_area(vertices: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> bool:
+def segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, proper: bool = False) -> bool:
+    """Whether the segments ab and cd (2D) intersect; `proper`: only by crossing (touching excluded)."""
     def orient(p, q, r):
         return np.sign((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
 
-    return (orient(a, b, c) * orient(a, b, d) < 0) and (orient(c, d, a) * orient(c, d, b) < 0)
+    o1, o2 = orient(a, b, c) * orient(a, b, d), orient(c, d, a) * orient(c, d, b)
+    return (o1 < 0 and o2 < 0) if proper else (o1 <= 0 and o2 <= 0)
+
+
+def closest_points(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points (on A, on B) between two disjoint convex polygons (M, 2): the best vertex-edge pair."""
+    best, pair = np.inf, (A[0], B[0])
+    for P, Q, flip in ((A, B, False), (B, A, True)):
+        e = np.roll(Q, -1, 0) - Q
+        for v in P:
+            s = np.clip(np.einsum("mk,mk->m", v - Q, e) / np.einsum("mk,mk->m", e, e), 0, 1)
+            c = Q + s[:, None] * e
+            j = int(np.argmin(np.linalg.norm(c - v, axis=1)))
+            if np.linalg.norm(c[j] - v) < best:
+                best, pair = float(np.linalg.norm(c[j] - v)), ((c[j], v) if flip else (v, c[j]))
+    return pair
 
 
 def polygon_problem(vertices: np.ndarray) -> str | None:
@@ -38,7 +54,7 @@ def polygon_problem(vertices: np.ndarray) -> str | None:
         for j in range(i + 2, m):
             if i == 0 and j == m - 1:
                 continue
-            if _segments_cross(v[i], v[(i + 1) % m], v[j], v[(j + 1) % m]):
+            if segments_cross(v[i], v[(i + 1) % m], v[j], v[(j + 1) % m], proper=True):
                 return f"is self-intersecting (edges {i} and {j} cross)"
     cross = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
     if not (np.all(cross > 1e-12) or np.all(cross < -1e-12)):

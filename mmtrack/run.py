@@ -87,9 +87,13 @@ def write_run_outputs(folder: Path, scenario: Scenario, result, report: analysis
     _save(analysis.fig_object_tracking(report.log), figures / "object_trajectory_tracking.png")
     _save(analysis.fig_base_tracking(report.log, result.team.n), figures / "base_footprint_tracking.png")
     nq = result.team.plant.num_positions()
-    times = analysis.passage_times(scenario, report.log)
+    crossings = report.execution.passages
+    times = [c["time_s"] for c in crossings] or analysis.passage_times(scenario, report.log)
+    titles = [f"t = {c['time_s']:.1f} s, {c['between']}\nnearest {100 * c['min_distance_m']:.1f} cm ({c['nearest_pair']})"
+              for c in crossings] or None
     if times:
-        _save(analysis.fig_snapshots(scenario, result.team, result.t, result.x[:, :nq], times), figures / "snapshots.png")
+        _save(analysis.fig_snapshots(scenario, result.team, result.t, result.x[:, :nq], times, titles),
+              figures / "snapshots.png")
     if recording_html is not None:
         (folder / "recording.html").write_text(recording_html)
     (folder / "summary.json").write_text(json.dumps(summary.as_dict(), indent=2, default=_json_default))

@@ -44,6 +44,9 @@ def test_run_quick_in_full(tmp_path):
     assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20000
     assert set(summary["actuation"]) == {"base_xy", "base_yaw", "arm_joints_1_4", "arm_joints_5_7"}
     assert summary["actuation"]["arm_joints_5_7"]["effort_limit"] == [12.0]
+    (crossing,) = summary["passages"]
+    assert crossing["between"] == "block_north | block_south" and crossing["width_m"] == pytest.approx(1.6)
+    assert 3.0 < crossing["time_s"] < 17.0 and crossing["min_distance_m"] > 0 and crossing["nearest_pair"]
     torques = np.genfromtxt(out / "actuation.csv", delimiter=",", names=True)
     assert len(torques) == 201 and np.all(np.abs(torques["robot0_joint1_applied"]) <= 87.0 + 1e-9)
     for name in ("object_trajectory.csv", "maps2_samples.csv", "base_trajectories.csv", "plan_summary.json",
