@@ -16,7 +16,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from mmtrack.team import Team
+from mmtrack.team import Team, forbidden_pair, geometry_roles
 
 
 @dataclass
@@ -67,36 +67,15 @@ class ContactMonitor(LeafSystem):
 
     def __init__(self, team: Team):
         super().__init__()
-        plant = team.plant
-        inspector = team.scene_graph.model_inspector()
-        robot_models = {r.model for r in team.robots}
-        object_model = team.object_body.model_instance()
-        obstacles = set(team.obstacle_geometries)
-        self._owner = {}  # geometry id -> ("obstacle" | "robot" | "object", model instance, label)
-        for g in inspector.GetAllGeometryIds():
-            if g in obstacles:
-                self._owner[g] = ("obstacle", None, inspector.GetName(g))
-                continue
-            body = plant.GetBodyFromFrameId(inspector.GetFrameId(g))
-            if body is None:
-                continue
-            model = body.model_instance()
-            kind = "robot" if model in robot_models else "object" if model == object_model else None
-            if kind:
-                self._owner[g] = (kind, model, f"{plant.GetModelInstanceName(model)}::{body.name()}")
+        self._roles = geometry_roles(team)
         self.record = ContactRecord()
         self.contact_results_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
         self.DeclarePerStepPublishEvent(self._inspect)
 
-    def _forbidden(self, a, b) -> str | None:
+    def _label(self, a, b) -> str | None:
         """The pair's label when (a, b) is a forbidden contact, else None."""
-        oa, ob = self._owner.get(a), self._owner.get(b)
-        if oa is None or ob is None:
-            return None
-        with_obstacle = (oa[0] == "obstacle") != (ob[0] == "obstacle")  # robot or object against an obstacle
-        # Two robots, or a robot and the object (the hands' contacts with it are filtered out).
-        self_pair = "obstacle" not in (oa[0], ob[0]) and oa[1] != ob[1]
-        return " | ".join(sorted((oa[2], ob[2]))) if with_obstacle or self_pair else None
+        ra, rb = self._roles[a], self._roles[b]
+        return " | ".join(sorted((ra.label, rb.label))) if forbidden_pair(ra, rb) else None
 
     def _inspect(self, context) -> EventStatus:
         results = self.contact_results_port.Eval(context)
@@ -104,12 +83,12 @@ class ContactMonitor(LeafSystem):
         t = context.get_time()
         for i in range(results.num_point_pair_contacts()):
             pair = results.point_pair_contact_info(i).point_pair()
-            label = self._forbidden(pair.id_A, pair.id_B)
+            label = self._label(pair.id_A, pair.id_B)
             if label is not None:
                 self.record.pairs.setdefault(label, PairContacts()).add(t, float(pair.depth))
         for i in range(results.num_hydroelastic_contacts()):
             surface = results.hydroelastic_contact_info(i).contact_surface()
-            label = self._forbidden(surface.id_M(), surface.id_N())
+            label = self._label(surface.id_M(), surface.id_N())
             if label is not None:
                 self.record.pairs.setdefault(label, PairContacts()).add(t, 0.0)
         return EventStatus.Succeeded()

@@ -82,6 +82,7 @@ class Team:
     object_body: object | None
     X_OG: list[RigidTransform]  # grasp frames on the object
     obstacle_geometries: list = field(default_factory=list)
+    roles: dict | None = field(default=None, repr=False)  # `geometry_roles`, built on first use
 
     @property
     def n(self) -> int:
@@ -378,45 +379,67 @@ class PairDistance:
     name_b: str
 
 
+@dataclass(frozen=True)
+class GeometryRole:
+    """What a collision geometry belongs to: `kind` obstacle, robot, object or floor; its model
+    instance (None for obstacles and the floor); a label ("robot1::panda_link4", an obstacle's name)."""
+
+    kind: str
+    model: object
+    label: str
+
+
+def geometry_roles(team: Team) -> dict:
+    """GeometryRole of every collision geometry of the team's plant, by GeometryId (built once per team)."""
+    if team.roles is None:
+        plant, inspector = team.plant, team.scene_graph.model_inspector()
+        obstacles = set(team.obstacle_geometries)
+        robots = {r.model for r in team.robots}
+        roles = {}
+        for g in inspector.GetAllGeometryIds():
+            if g in obstacles:
+                roles[g] = GeometryRole("obstacle", None, inspector.GetName(g))
+                continue
+            body = plant.GetBodyFromFrameId(inspector.GetFrameId(g))
+            if body is None or body.model_instance() == plant.world_body().model_instance():
+                roles[g] = GeometryRole("floor", None, inspector.GetName(g))
+                continue
+            model = body.model_instance()
+            kind = "robot" if model in robots else "object"
+            roles[g] = GeometryRole(kind, model, f"{plant.GetModelInstanceName(model)}::{body.name()}")
+        team.roles = roles
+    return team.roles
+
+
+def forbidden_pair(a: GeometryRole, b: GeometryRole) -> str | None:
+    """"obstacle" for robot or object geometry against an obstacle, "self" for a forbidden self pair
+    (eq:selfcollision: two robots, or a robot and the object; the collision filters already drop
+    each robot's own pairs and the hands' with the object), else None (the floor, obstacle pairs)."""
+    kinds = (a.kind, b.kind)
+    if "floor" in kinds:
+        return None
+    if "obstacle" in kinds:
+        return "obstacle" if kinds != ("obstacle", "obstacle") else None
+    return "self" if a.model != b.model else None
+
+
 def nearest_pairs(team: Team, context, max_distance: float = np.inf) -> tuple[PairDistance, PairDistance]:
     """The nearest (robot or object geometry, obstacle) pair and the nearest forbidden self pair
-    (eq:selfcollision: geometry of different robots, or a robot's and the object's, that the
-    collision filters keep: hands and object are allowed), at the plant `context`.
+    (`forbidden_pair`) at the plant `context`.
 
     Uses the plant's own collision geometry (the full meshes' convex hulls in a
     `collision='mesh'` team). Pairs farther than `max_distance` (m) are not computed: with none
     nearer, the answer is `max_distance` with empty names. The floor is ignored.
     """
-    plant = team.plant
-    query = plant.get_geometry_query_input_port().Eval(context)
-    inspector = query.inspector()
-    obstacles = set(team.obstacle_geometries)
-    robot_models = {r.model for r in team.robots}
-    world = plant.world_body().model_instance()
-
-    def owner(g):
-        return plant.GetBodyFromFrameId(inspector.GetFrameId(g)).model_instance()
-
-    def label(g) -> str:
-        if g in obstacles:
-            return inspector.GetName(g)
-        body = plant.GetBodyFromFrameId(inspector.GetFrameId(g))
-        return f"{plant.GetModelInstanceName(body.model_instance())}::{body.name()}"
-
-    best_o = best_s = (max_distance, None, None)
+    query = team.plant.get_geometry_query_input_port().Eval(context)
+    roles = geometry_roles(team)
+    best = {"obstacle": (max_distance, "", ""), "self": (max_distance, "", "")}
     for p in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
-        a, b = p.id_A, p.id_B
-        if a in obstacles or b in obstacles:
-            if p.distance < best_o[0]:
-                best_o = (p.distance, a, b)
-            continue
-        ma, mb = owner(a), owner(b)
-        if world not in (ma, mb) and ma != mb and (ma in robot_models or mb in robot_models) and p.distance < best_s[0]:
-            best_s = (p.distance, a, b)
-    return tuple(
-        PairDistance(d, label(a) if a is not None else "", label(b) if b is not None else "")
-        for d, a, b in (best_o, best_s)
-    )
+        ra, rb = roles[p.id_A], roles[p.id_B]
+        kind = forbidden_pair(ra, rb)
+        if kind is not None and p.distance < best[kind][0]:
+            best[kind] = (p.distance, ra.label, rb.label)
+    return PairDistance(*best["obstacle"]), PairDistance(*best["self"])
 
 
 def base_distances(team: Team, q: np.ndarray) -> np.ndarray:
