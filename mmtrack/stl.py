@@ -208,6 +208,29 @@ def conjuncts(phi: Formula) -> list[Formula]:
     return [phi]
 
 
+def nnf(phi: Formula) -> Formula:
+    """phi in negation normal form: `!` pushed into the predicates (De Morgan, !G = F!, !F = G!).
+
+    A negated U stays `Not(Until)`: its dual, the release, is no node of this grammar.
+    """
+
+    def push(f: Formula, negate: bool) -> Formula:
+        if isinstance(f, Predicate):
+            return f.negated() if negate else f
+        if isinstance(f, Not):
+            return push(f.arg, not negate)
+        if isinstance(f, (And, Or)):
+            flip = isinstance(f, And) == negate
+            return (Or if flip else And)(tuple(push(c, negate) for c in f.args))
+        if isinstance(f, (Always, Eventually)):
+            flip = isinstance(f, Always) == negate
+            return (Eventually if flip else Always)(f.a, f.b, push(f.arg, negate))
+        until = Until(f.a, f.b, push(f.left, False), push(f.right, False))
+        return Not(until) if negate else until
+
+    return push(phi, False)
+
+
 def predicates(phi: Formula) -> list[Predicate]:
     """Every predicate of phi, depth first."""
     if isinstance(phi, Predicate):
@@ -373,8 +396,9 @@ def dense_robustness(
 
 @dataclass(frozen=True)
 class Waypoint:
-    """A reach predicate's centre (m, world) that the object must be within `radius` of during
-    [a, b] (s, absolute) when `always`, or at some instant of [a, b] otherwise."""
+    """A reach predicate's centre (m, world) that the object is within `radius` of during [a, b]
+    (s, absolute) when `always`, or at some instant of [a, b] otherwise. `required`: every
+    satisfying signal does so (False under `|`, where another branch may hold instead)."""
 
     center: tuple[float, float, float]
     radius: float
@@ -382,6 +406,7 @@ class Waypoint:
     b: float
     always: bool
     text: str
+    required: bool = True
 
     def time_slack(self, other: Waypoint) -> float:
         """Longest time (s) the object may take between the two balls, over their windows."""
@@ -393,23 +418,33 @@ class Waypoint:
         return max(other.b - self.a, self.b - other.a)
 
 
-def waypoints(phi: Formula) -> list[Waypoint]:
-    """Reach predicates that every satisfying signal must visit, with their absolute windows.
+def reach_predicates(phi: Formula) -> list[Waypoint]:
+    """Every reach predicate of phi under any operator (negations pushed in first: a negated one is
+    avoided, not visited), with its absolute window; `text` is its top-level conjunct.
 
-    Nested G/F windows add up; a window under any F (or G F, F G) becomes an `always=False`
-    window over the whole span, a necessary condition. Predicates under `|`, `!` or `U` are skipped.
+    Nested windows add up; under F the window becomes `always=False` over the whole span (a
+    necessary condition). phi1 U[a,b] phi2 at t needs phi2 at some instant of [t+a, t+b] and phi1
+    on [t, t+a] at least, so both sides stay required; under `|` nothing is.
     """
     out: list[Waypoint] = []
 
-    def visit(f: Formula, a: float, b: float, always: bool, text: str) -> None:
+    def visit(f: Formula, a: float, b: float, always: bool, required: bool, text: str) -> None:
         if isinstance(f, Predicate) and f.center is not None:
-            out.append(Waypoint(f.center, f.radius, a, b, always, text))
-        elif isinstance(f, And):
+            out.append(Waypoint(f.center, f.radius, a, b, always, text, required))
+        elif isinstance(f, (And, Or)):
             for c in f.args:
-                visit(c, a, b, always, text)
+                visit(c, a, b, always, required and isinstance(f, And), text)
         elif isinstance(f, (Always, Eventually)):
-            visit(f.arg, a + f.a, b + f.b, always and isinstance(f, Always), text)
+            visit(f.arg, a + f.a, b + f.b, always and isinstance(f, Always), required, text)
+        elif isinstance(f, Until):
+            visit(f.left, a, b + f.a, always, required, text)
+            visit(f.right, a + f.a, b + f.b, False, required, text)
 
     for c in conjuncts(phi):
-        visit(c, 0.0, 0.0, True, str(c))
+        visit(nnf(c), 0.0, 0.0, True, True, str(c))
     return out
+
+
+def waypoints(phi: Formula) -> list[Waypoint]:
+    """The reach predicates that every satisfying signal must visit (`reach_predicates`, required)."""
+    return [w for w in reach_predicates(phi) if w.required]

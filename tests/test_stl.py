@@ -8,12 +8,18 @@ from mmtrack.stl import (
     STLError,
     Always,
     Eventually,
+    Not,
     Until,
     conjunct_robustness,
+    conjuncts,
     dense_grid,
     dense_robustness,
+    nnf,
+    predicates,
+    reach_predicates,
     robustness,
     robustness_trace,
+    waypoints,
 )
 from mmtrack.stl_parser import parse_formula
 
@@ -102,6 +108,43 @@ def test_trace_of_until_and_operators_overloads():
     phi = Until(0, 1, a, b) & ~Eventually(0, 1, a) | a
     t, x = signal([1, -1, 2, 3], [-1, 2, -3, 1])
     assert len(robustness_trace(phi, t, x)[1]) == 3
+
+
+def test_nnf_keeps_robustness_and_leaves_negation_only_over_until():
+    rng = np.random.default_rng(11)
+    t = np.arange(12, dtype=float)
+    x = np.stack([rng.uniform(-1, 1, 12), rng.uniform(-1, 1, 12), np.zeros(12)], axis=1)
+    for text in ["!(G[0,3](x >= 0) | F[1,2](y <= 0.5))", "!!(x >= 0.2) & !F[0,2](!G[0,1](y >= 0))",
+                 "!((x >= 0) U[1,3] (y >= 0))", "G[0,2](!((x >= 0) & (y >= 0.1)))"]:
+        phi = parse_formula(text)
+        normal = nnf(phi)
+        assert robustness(normal, t, x) == pytest.approx(robustness(phi, t, x)), text
+
+        def negations(f):
+            own = [f] if isinstance(f, Not) else []
+            return own + [n for c in f.children() for n in negations(c)]
+
+        assert all(isinstance(n.arg, Until) for n in negations(normal)), text
+    assert str(nnf(parse_formula("!G[0,1](x >= 0 & y <= 1)"))) == "F[0, 1](!(x >= 0) | !(y <= 1))"
+
+
+def test_reach_predicates_under_any_operator():
+    a, b, c = "norm(p - [1, 0, 0]) <= 0.5", "norm(p - [2, 0, 0]) <= 0.5", "norm(p - [3, 0, 0]) <= 0.5"
+    phi = parse_formula(f"(clearance >= 0.1) U[2,5] ({a}) & G[0,4](({b}) U[1,3] F[0,2]({c})) "
+                        f"& (F[0,9]({a}) | G[1,2]({b})) & !F[0,1](!({c})) & G[0,1](!({a}))",
+                        clearance=lambda p: np.ones(len(p)))
+    got = [(w.center[0], w.a, w.b, w.always, w.required) for w in reach_predicates(phi)]
+    assert got == [
+        (1, 2, 5, False, True),  # the right of U at some instant of [a, b]
+        (2, 0, 5, True, True),  # the left of U on [t, t + a] for every t of the G window
+        (3, 1, 9, False, True),  # the right of U, then F
+        (1, 0, 9, False, False),  # under |: another branch may hold instead
+        (2, 1, 2, True, False),
+        (3, 0, 1, True, True),  # !F! is G
+    ]  # the negated reach predicate !(a) is avoided, not visited
+    assert [w.center[0] for w in waypoints(phi)] == [1, 2, 3, 3]
+    assert {w.text for w in reach_predicates(phi)} == {str(q) for q in conjuncts(phi)[:4]}
+    assert len([p for p in predicates(phi) if p.center is not None]) == 7
 
 
 # ---------------------------------------------------------------- cross-check with rtamt
