@@ -9,13 +9,39 @@ and held after the last sample; it starts with the object start at t = 0. Each i
    projecting every step onto the set allowed by the speed limit towards the neighbouring samples;
 4. insert the sample.
 
-Validity domains decide which predicates are active at t_s: G[a,b] on [a,b]; F[a,b] on [a,b] until
-a sample satisfies it, then released; G[a,b]F[c,d] at t_s while some window [t+c, t+d] (t in [a,b])
-containing t_s has no satisfying sample; F[a,b]G[c,d] on the moving window [t*+c, t*+d] where t*
-is currently the best start in [a,b].
+Validity domains decide which predicates are active at t_s. phi, negations pushed into the
+predicates (`stl.nnf`), is instantiated into *atomic tasks* over predicate groups (predicates
+that hold jointly at one instant; a disjunction of groups is one predicate, the max over its
+branches of their min) by reading "f holds at every t of [lo, hi]" (lo = hi: at one instant)
+from "phi holds at 0":
+
+- a group: a G task on [lo, hi], active there; a *point task* when lo = hi, sampled exactly there
+  (queued like the segment check below);
+- f1 & f2: both; f1 | f2: the chosen branch, on the whole of [lo, hi];
+- G[a,b] f: f on [lo + a, hi + b];
+- F[a,b] g, g a group: at an instant, an F task on [lo + a, lo + b], active until a sample
+  satisfies it (its witness); over a window, a G F task, active at t_s while some window
+  [t + a, t + b], t in [lo, hi], containing t_s has no satisfying sample;
+- F[a,b] f otherwise: f on [lo + u, hi + u] for a chosen offset u in [a, b] (F G is "G on a chosen
+  window"; at an instant, u is t* - lo);
+- f1 U[a,b] g at an instant, g a group: an F task for g & f1 (inclusive semantics: f1 holds at t*
+  too) on [lo + a, lo + b], and f1 on [lo, t*] with t* its earliest witness (on [lo, lo + b] while it
+  has none), so the sampler draws t* as for F;
+- f1 U[a,b] f2 otherwise: f2 on [lo + u, hi + u] and f1 on [lo, hi + u] for a chosen offset u in
+  [a, b]. Over a window a constant offset is sound for every t and needs one choice; a coverage form
+  like G F's would hold f1 up to the last witness, which moves with the samples;
+- !(f1 U f2), a release, is refused (`plannability`).
+
+Choices (the branch of each `|`, the offset of each F or U) are made when first met: the option
+with the highest robustness on the current trajectory, ties drawn by the seeded rng (on the start
+alone every offset ties). A choice is re-drawn, its value banned, when the tasks that depend on it
+fail `_REDRAW_AFTER` descents in a row (an unreachable t*, a blocked branch; an F's descent stopped
+by the speed limit does not count, a later time of its window may do), and, with every
+choice behind a task still failing, before a restart. A sample that violates a G task at its own
+time (after a choice changed) is removed.
 
 Beyond the authors' code, which checks only its samples: after an insertion the two new straight
-segments are checked (every `clearance_check_step` m) against the G predicates active along them,
+segments are checked (every `clearance_check_step` m) against the G tasks active along them,
 clearance included, and the worst violating point is queued as the next sample.
 
 Which samples are kept: a sample is inserted only if the descent made its active predicates hold
@@ -28,7 +54,7 @@ descent retried (an F-serving neighbour may go: its F is re-activated).
 A run that has not improved for `restart_after` iterations starts again from the start alone.
 The loop keeps the best trajectory so far (robustness of the linear trajectory on a grid of
 `robustness_dt` s) and stops once that robustness exceeds `robustness_margin`. It plans for phi
-with its top-level G windows widened by `window_padding` s (see `pad_always_windows`); the
+with its G windows over predicates widened by `window_padding` s (see `pad_always_windows`); the
 result's robustness is phi's own.
 """
 from __future__ import annotations
@@ -49,20 +75,70 @@ from mmtrack.stl import (
     Not,
     Or,
     Predicate,
-    conjuncts,
+    Until,
     dense_robustness,
+    nnf,
 )
 
 _MIN_GAP = 1e-3  # s; no two samples closer in time
 _SPEED_SAFETY = 0.999  # keep segments strictly under the speed limit
+_REDRAW_AFTER = 5  # failed descents in a row of the tasks behind a choice before it is re-drawn
 
 
 class Maps2Error(ValueError):
-    """MAPS^2 found no satisfying trajectory (or cannot handle the formula); `best` is the best result."""
+    """MAPS^2 found no satisfying trajectory (or cannot plan the formula); `best` is the best result."""
 
     def __init__(self, message: str, best: Maps2Result | None = None):
         self.best = best
         super().__init__(message)
+
+
+@dataclass(frozen=True, eq=False)
+class AtomicTask:
+    """Predicates `preds` that hold jointly at one instant, required on a set of times (s, absolute):
+
+    kind "G": at every instant of [a, b] (a point task when a == b); "F": at some instant of [a, b];
+    "GF": for every t in [a, b], at some instant of [t + c, t + d]. `witnesses`: the times of the
+    samples satisfying an F or G F task; `key`: its node's path in phi; `choices`: the keys of the
+    choices it depends on, outermost first.
+    """
+
+    kind: str
+    preds: tuple[Predicate, ...]
+    a: float
+    b: float
+    c: float = 0.0
+    d: float = 0.0
+    key: str = ""
+    choices: tuple[str, ...] = ()
+    witnesses: tuple[float, ...] = ()
+
+    @property
+    def text(self) -> str:
+        return " & ".join(str(p) for p in self.preds)
+
+    @property
+    def formula(self) -> Formula:
+        """The task as an STL formula seen from t = 0."""
+        g = self.preds[0] if len(self.preds) == 1 else And(self.preds)
+        if self.kind == "G":
+            return Always(self.a, self.b, g)
+        if self.kind == "F":
+            return Eventually(self.a, self.b, g)
+        return Always(self.a, self.b, Eventually(self.c, self.d, g))
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A decision of the instantiation: the branch of an `|` (`value` its index), or the offset u (s)
+    of an F or U (met at an instant lo, it picks t* = lo + u); `redraws`: how often it changed."""
+
+    key: str
+    formula: str
+    kind: str  # "branch" or "offset"
+    value: float
+    chosen: str  # the chosen branch, or the offset in words
+    redraws: int
 
 
 @dataclass(frozen=True)
@@ -72,12 +148,14 @@ class Maps2Result:
     times: np.ndarray
     positions: np.ndarray
     inserted_at: np.ndarray  # iteration at which each sample was inserted (0: the start)
-    forced: np.ndarray  # True for samples queued by the segment check, not drawn at random
+    forced: np.ndarray  # True for samples queued (segment check, point tasks), not drawn at random
     robustness: DenseRobustness  # of the linear trajectory through the samples
     iterations: int
     time_s: float
     seed: int
     history: tuple[tuple[int, float], ...] = field(default=())  # (iteration, robustness) evaluations
+    tasks: tuple[AtomicTask, ...] = field(default=())  # the instantiation the samples were planned for
+    choices: tuple[Choice, ...] = field(default=())
 
     def p_WO(self, t: np.ndarray) -> np.ndarray:
         """The linear trajectory at times t (N,) -> (N, 3), held after the last sample."""
@@ -98,89 +176,69 @@ def linear_trajectory(times: np.ndarray, positions: np.ndarray, t: np.ndarray) -
 # ---------------------------------------------------------------- tasks from the formula
 
 
-@dataclass(frozen=True, eq=False)
-class _Task:
-    """One conjunct in MAPS^2's fragment: `kind` G, F, GF or FG over predicates (jointly)."""
+def _disjunction(groups: list[tuple[Predicate, ...]], text: str) -> Predicate:
+    """The predicate max_i min_j p_ij of a disjunction of groups; its gradient is the one of the
+    weakest predicate of the best branch."""
+    flat = [p for g in groups for p in g]
+    owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
 
-    kind: str
-    preds: tuple[Predicate, ...]
-    a: float
-    b: float
-    c: float = 0.0
-    d: float = 0.0
+    def pick(x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v = np.array([p.fn(x, t) for p in flat])  # (P, N)
+        branch = np.array([v[owner == i].min(axis=0) for i in range(len(groups))])
+        best = branch.argmax(axis=0)
+        masked = np.where(owner[:, None] == best[None, :], v, np.inf)
+        return branch.max(axis=0), masked.argmin(axis=0)
 
+    def grad(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+        k = pick(x, t)[1]
+        g = np.array([p.grad(x, t) for p in flat])  # (P, N, 3)
+        return g[k, np.arange(len(k))]
 
-def _nnf(phi: Formula, negate: bool = False) -> Formula:
-    """Negation normal form: `!` pushed into the predicates."""
-    if isinstance(phi, Predicate):
-        return phi.negated() if negate else phi
-    if isinstance(phi, Not):
-        return _nnf(phi.arg, not negate)
-    if isinstance(phi, (And, Or)):
-        flip = isinstance(phi, And) == negate  # De Morgan
-        return (Or if flip else And)(tuple(_nnf(c, negate) for c in phi.args))
-    if isinstance(phi, (Always, Eventually)):
-        flip = isinstance(phi, Always) == negate
-        return (Eventually if flip else Always)(phi.a, phi.b, _nnf(phi.arg, negate))
-    if negate:
-        raise Maps2Error("MAPS^2 cannot plan for a negated U")
-    return phi
+    return Predicate(lambda x, t: pick(x, t)[0], grad, text)
 
 
 def _predicate_group(phi: Formula) -> tuple[Predicate, ...] | None:
+    """phi as predicates holding jointly at one instant, or None if it has a temporal operator."""
     if isinstance(phi, Predicate):
         return (phi,)
-    if isinstance(phi, And):
+    if isinstance(phi, (And, Or)):
         groups = [_predicate_group(c) for c in phi.args]
-        return None if any(g is None for g in groups) else tuple(p for g in groups for p in g)
+        if any(g is None for g in groups):
+            return None
+        return tuple(p for g in groups for p in g) if isinstance(phi, And) else (_disjunction(groups, str(phi)),)
     return None
 
 
-def compile_tasks(phi: Formula) -> list[_Task]:
-    """phi as MAPS^2 tasks; Maps2Error outside the fragment (conjunctions of G, F, G F, F G)."""
-    tasks: list[_Task] = []
+def plannability(phi: Formula) -> str | None:
+    """Why MAPS^2 cannot plan phi ("cannot plan <subformula>: <reason>"), or None if it can."""
 
-    def visit(f: Formula, chain: tuple[tuple[str, float, float], ...]) -> None:
-        group = _predicate_group(f)
-        if group is not None:
-            merged: list[list] = []
-            for op, a, b in chain:  # G G -> G and F F -> F, windows added
-                if merged and merged[-1][0] == op:
-                    merged[-1][1] += a
-                    merged[-1][2] += b
-                else:
-                    merged.append([op, a, b])
-            if not merged:
-                merged = [["G", 0.0, 0.0]]
-            if len(merged) > 2:
-                raise Maps2Error(f"MAPS^2 handles at most two alternating G/F levels; got {f} under {len(merged)}")
-            kind = "".join(m[0] for m in merged)
-            (a, b), (c, d) = merged[0][1:], (merged[1][1:] if len(merged) == 2 else (0.0, 0.0))
-            tasks.append(_Task(kind, group, a, b, c, d))
-        elif isinstance(f, And) and not any(op == "F" for op, _, _ in chain):
-            for c in f.args:
-                visit(c, chain)
-        elif isinstance(f, (Always, Eventually)):
-            visit(f.arg, chain + (("G" if isinstance(f, Always) else "F", f.a, f.b),))
-        else:
-            raise Maps2Error(
-                f"MAPS^2 plans for conjunctions of G, F, G F and F G over predicates; cannot handle {f}"
-            )
+    def find(f: Formula) -> str | None:
+        if isinstance(f, Not):
+            return (f"cannot plan {f}: a negated U (a release) is not supported; "
+                    "write it with G, F, U, & and | over (negated) predicates")
+        return next((r for r in map(find, f.children()) if r), None)
 
-    visit(_nnf(phi), ())
-    return tasks
+    return find(nnf(phi))
 
 
 def pad_always_windows(phi: Formula, padding: float, horizon: float) -> Formula:
-    """phi with each top-level G[a,b] over predicates widened to [a - padding, b + padding] within
-    [0, horizon]: a stronger task, so that the later Gaussian smoothing, which averages over a few
-    tenths of a second either side, does not pull the window's ends out of the predicate."""
-    parts = []
-    for c in conjuncts(phi):
-        if isinstance(c, Always) and _predicate_group(c.arg) is not None:
-            c = Always(max(0.0, c.a - padding), min(horizon, c.b + padding), c.arg)
-        parts.append(c)
-    return parts[0] if len(parts) == 1 else And(tuple(parts))
+    """phi with each G[a,b] over predicates, at any depth, widened to [a - padding, b + padding]
+    (a kept >= 0, and no window reaching past `horizon` seen from t = 0): a stronger task, so that
+    the later Gaussian smoothing, which averages over a few tenths of a second either side, does not
+    pull the window's ends out of the predicate."""
+
+    def pad(f: Formula, reach: float) -> Formula:  # reach: the latest time f is evaluated at
+        if isinstance(f, Always) and _predicate_group(f.arg) is not None:
+            return Always(max(0.0, f.a - padding), max(f.b, min(f.b + padding, horizon - reach)), f.arg)
+        if isinstance(f, (And, Or)):
+            return type(f)(tuple(pad(c, reach) for c in f.args))
+        if isinstance(f, (Always, Eventually)):
+            return type(f)(f.a, f.b, pad(f.arg, reach + f.b))
+        if isinstance(f, Until):
+            return Until(f.a, f.b, pad(f.left, reach + f.b), pad(f.right, reach + f.b))
+        return f
+
+    return pad(phi, 0.0)
 
 
 # ---------------------------------------------------------------- the planner
@@ -215,15 +273,23 @@ def _project_balls(x: np.ndarray, balls: list[tuple[np.ndarray, float]]) -> np.n
 
 class _Planner:
     def __init__(self, phi: Formula, scenario: Scenario, seed: int):
+        reason = plannability(phi)
+        if reason:
+            raise Maps2Error(f"MAPS^2 {reason}")
         self.phi = phi
         self.params = scenario.maps2
         self.T = scenario.task.horizon
-        self.target = pad_always_windows(phi, self.params.window_padding, self.T)
-        self.tasks = compile_tasks(self.target)
+        self.target = pad_always_windows(nnf(phi), self.params.window_padding, self.T)
         self.v_max = scenario.task.max_object_speed * _SPEED_SAFETY
         self.rng = np.random.default_rng(seed)
         self.seed = seed
         self.start = np.array(scenario.object.start, float)
+        self.choices: dict[str, float] = {}
+        self.banned: dict[str, set[float]] = {}
+        self.redraws: dict[str, int] = {}
+        self.fails: dict[str, int] = {}
+        self.context: dict[str, tuple[Formula, float, float]] = {}  # a choice's node and [lo, hi]
+        self._groups: dict[int, tuple[Predicate, ...] | None] = {}
         self._reset()
 
     def _reset(self) -> None:
@@ -232,49 +298,188 @@ class _Planner:
         self.positions = self.start[None, :].copy()
         self.inserted_at = np.array([0])
         self.forced_flags = np.array([False])
-        self.roles: list[frozenset[int] | None] = [None]  # tasks each sample serves; None: the start
-        self.satisfied: dict[int, list[float]] = {i: [] for i, k in enumerate(self.tasks) if k.kind in ("F", "GF")}
-        self.point_tasks = frozenset(self.satisfied)
-        self._fg_window: dict[int, tuple[float, float]] = {}
+        self._changed()
 
-    # validity domains
-    def _fg_window_of(self, i: int) -> tuple[float, float]:
-        """Current window [t*+c, t*+d] of an F[a,b]G[c,d] task: t* maximises the current robustness."""
-        if i not in self._fg_window:
-            task, dt = self.tasks[i], self.params.robustness_dt
-            starts = np.linspace(task.a, task.b, max(2, int(np.ceil((task.b - task.a) / dt)) + 1))
-            offsets = np.linspace(task.c, task.d, max(2, int(np.ceil((task.d - task.c) / dt)) + 1))
-            tt = (starts[:, None] + offsets[None, :]).ravel()
-            x = self._interp(tt)
-            p = np.min([pr.fn(x, tt) for pr in task.preds], axis=0).reshape(len(starts), len(offsets))
-            t_star = starts[int(np.argmax(p.min(axis=1)))]
-            self._fg_window[i] = (t_star + task.c, t_star + task.d)
-        return self._fg_window[i]
+    def _changed(self) -> None:
+        """The samples or the choices changed: the instantiation is recomputed when next needed."""
+        self._instance: tuple[list[AtomicTask], list[Choice]] | None = None
+        self._tried: set[str] = set()  # point tasks tried since the last change
 
-    def _active(self, s: float) -> frozenset[int]:
-        """Indices of the tasks whose predicates are active at time s (their validity domains)."""
+    # ------------------------------------------------------------ instantiation and choices
+
+    def _group(self, f: Formula) -> tuple[Predicate, ...] | None:
+        if id(f) not in self._groups:
+            self._groups[id(f)] = _predicate_group(f)
+        return self._groups[id(f)]
+
+    def _tasks(self) -> list[AtomicTask]:
+        """The atomic tasks under the current choices and samples; samples that violate a G task
+        at their own time (a choice changed since they were inserted) are removed first."""
+        while self._instance is None:
+            self._instance = self._instantiate()
+            bad: set[int] = set()
+            for t in self._instance[0]:
+                on = np.nonzero((self.times >= t.a) & (self.times <= t.b))[0][1:] if t.kind == "G" else []
+                if len(on):
+                    v = np.min([p.fn(self.positions[on], self.times[on]) for p in t.preds], axis=0)
+                    bad.update(on[v < self.params.robustness_margin].tolist())
+            for k in sorted(bad, reverse=True):
+                self._remove(k)
+        return self._instance[0]
+
+    def _witnesses(self, preds: tuple[Predicate, ...], lo: float, hi: float) -> tuple[float, ...]:
+        """Times of the samples in [lo, hi] at which all of preds clear the robustness margin."""
+        on = (self.times >= lo) & (self.times <= hi)
+        t, x = self.times[on], self.positions[on]
+        ok = np.min([p.fn(x, t) for p in preds], axis=0) >= self.params.robustness_margin if len(t) else []
+        return tuple(t[ok])
+
+    def _instantiate(self) -> tuple[list[AtomicTask], list[Choice]]:
+        """The atomic tasks and the choices made for the padded phi (see the module docstring)."""
+        tasks: list[AtomicTask] = []
+        made: list[Choice] = []
+
+        def choose(f: Formula, lo: float, hi: float, key: str) -> float:
+            self.context[key] = (f, lo, hi)
+            if key not in self.choices:
+                self.choices[key] = self._best(key)
+            v = self.choices[key]
+            chosen = str(f.args[int(v)]) if isinstance(f, Or) else (f"t* = {lo + v:.2f} s" if lo == hi else f"offset {v:.2f} s")
+            made.append(Choice(key, str(f), "branch" if isinstance(f, Or) else "offset", v, chosen, self.redraws.get(key, 0)))
+            return v
+
+        def need(f: Formula, lo: float, hi: float, key: str, on: tuple[str, ...]) -> None:
+            """f holds at every t of [lo, hi]; `on`: the choices this depends on."""
+            group = self._group(f)
+            if group is not None:
+                tasks.append(AtomicTask("G", group, lo, hi, key=key, choices=on))
+            elif isinstance(f, And):
+                for i, c in enumerate(f.args):
+                    need(c, lo, hi, f"{key}.{i}", on)
+            elif isinstance(f, Or):
+                i = int(choose(f, lo, hi, key))
+                need(f.args[i], lo, hi, f"{key}.{i}", on + (key,))
+            elif isinstance(f, Always) or (isinstance(f, Eventually) and f.a == f.b):
+                need(f.arg, lo + f.a, hi + f.b, key + ".0", on)
+            elif isinstance(f, Eventually) and self._group(f.arg) is not None:
+                g = self._group(f.arg)
+                if lo == hi:
+                    tasks.append(AtomicTask("F", g, lo + f.a, lo + f.b, key=key, choices=on,
+                                            witnesses=self._witnesses(g, lo + f.a, lo + f.b)))
+                else:
+                    tasks.append(AtomicTask("GF", g, lo, hi, f.a, f.b, key=key, choices=on,
+                                            witnesses=self._witnesses(g, lo + f.a, hi + f.b)))
+            elif isinstance(f, Until) and lo == hi and f.a < f.b and self._group(f.right) is not None:
+                g = self._group(f.right) + (self._group(f.left) or ())
+                task = AtomicTask("F", g, lo + f.a, lo + f.b, key=key + ".1", choices=on,
+                                  witnesses=self._witnesses(g, lo + f.a, lo + f.b))
+                tasks.append(task)
+                need(f.left, lo, min(task.witnesses, default=lo + f.b), key + ".0", on)
+            elif isinstance(f, (Eventually, Until)):
+                u = f.a if f.a == f.b else choose(f, lo, hi, key)
+                inner = on + (key,) if f.a < f.b else on
+                if isinstance(f, Eventually):
+                    need(f.arg, lo + u, hi + u, key + ".0", inner)
+                else:
+                    need(f.right, lo + u, hi + u, key + ".1", inner)
+                    need(f.left, lo, hi + u, key + ".0", inner)
+            else:  # plannability() refused it already
+                raise Maps2Error(f"MAPS^2 cannot plan {f}")
+
+        need(self.target, 0.0, 0.0, "phi", ())
+        return tasks, made
+
+    def _options(self, f: Formula) -> np.ndarray:
+        """A choice's options: branch indices, or offsets in [a, b] every `robustness_dt` s."""
+        if isinstance(f, Or):
+            return np.arange(len(f.args), dtype=float)
+        return np.linspace(f.a, f.b, max(2, int(np.ceil((f.b - f.a) / self.params.robustness_dt)) + 1))
+
+    def _score(self, f: Formula, lo: float, hi: float, v: float) -> float:
+        """Robustness on the current trajectory of what option v of f's choice requires on [lo, hi]."""
+        w = hi - lo
+        if isinstance(f, Or):
+            g: Formula = Always(0.0, w, f.args[int(v)])
+        elif isinstance(f, Eventually):
+            g = Always(v, w + v, f.arg)
+        else:
+            g = And((Always(v, w + v, f.right), Always(0.0, w + v, f.left)))
+        dt = self.params.robustness_dt
+        return dense_robustness(g, self._interp, lo, lo + g.horizon + dt, dt).value
+
+    def _best(self, key: str) -> float:
+        """The best option not banned for the choice `key` (ties drawn by the rng); when every
+        option is banned, the bans are lifted."""
+        f, lo, hi = self.context[key]
+        banned = self.banned.setdefault(key, set())
+        options = [v for v in self._options(f) if v not in banned]
+        if not options:
+            banned.clear()
+            options = [v for v in self._options(f) if v != self.choices.get(key)]
+        scores = np.array([self._score(f, lo, hi, v) for v in options])
+        ties = [v for v, sc in zip(options, scores) if sc >= scores.max() - 1e-9]
+        return float(ties[self.rng.integers(len(ties))])
+
+    def _redraw(self, keys: set[str]) -> None:
+        """Ban the current value of each choice in `keys` and take its best remaining option."""
+        for key in sorted(keys):
+            self.banned.setdefault(key, set()).add(self.choices[key])
+            self.choices[key] = self._best(key)
+            self.redraws[key] = self.redraws.get(key, 0) + 1
+            self.fails[key] = 0
+        self._changed()
+
+    def _descent_failed(self, s: float, x: np.ndarray, balls: list, active: frozenset[str]) -> None:
+        """Count a failed descent to x against the innermost choice of each active task still
+        violated there. An F or G F task counts only if no speed ball stopped the descent: another
+        time of its window may still be reachable (a G task needs every time)."""
+        stopped = any(np.linalg.norm(x - c) >= r * (1 - 1e-6) for c, r in balls)
+        keys = set()
+        for t in self._tasks():
+            if (t.key in active and t.choices and (t.kind == "G" or not stopped)
+                    and min(p.fn(x[None], np.array([s]))[0] for p in t.preds) < self.params.robustness_margin):
+                keys.add(t.choices[-1])
+        for key in keys:
+            self.fails[key] = self.fails.get(key, 0) + 1
+        due = {key for key in keys if self.fails[key] >= _REDRAW_AFTER}
+        if due:
+            self._redraw(due)
+
+    def _redraw_failing(self) -> None:
+        """Before a restart: re-draw every choice behind a task the current trajectory violates."""
+        dt = self.params.robustness_dt
+        keys = {
+            key
+            for t in self._tasks()
+            if t.choices and dense_robustness(t.formula, self._interp, 0.0, self.T, dt).value < self.params.robustness_margin
+            for key in t.choices
+        }
+        if keys:
+            self._redraw(keys)
+
+    # ------------------------------------------------------------ validity domains
+
+    def _active(self, s: float) -> frozenset[str]:
+        """Keys of the tasks whose predicates are active at time s (their validity domains)."""
         out = set()
-        for i, task in enumerate(self.tasks):
+        for task in self._tasks():
             if task.kind == "G":
                 on = task.a <= s <= task.b
             elif task.kind == "F":
-                on = task.a <= s <= task.b and not self.satisfied[i]
-            elif task.kind == "GF":
-                on = self._gf_uncovered(i, s)
+                on = task.a <= s <= task.b and not task.witnesses
             else:
-                lo, hi = self._fg_window_of(i)
-                on = lo <= s <= hi
+                on = self._gf_uncovered(task, s)
             if on:
-                out.add(i)
+                out.add(task.key)
         return frozenset(out)
 
-    def _gf_uncovered(self, i: int, s: float) -> bool:
+    @staticmethod
+    def _gf_uncovered(task: AtomicTask, s: float) -> bool:
         """Whether some window [t+c, t+d], t in [a,b], containing s lacks a satisfying sample."""
-        task = self.tasks[i]
         lo, hi = max(task.a, s - task.d), min(task.b, s - task.c)
         if lo > hi:
             return False
-        for u, v in sorted((sig - task.d, sig - task.c) for sig in self.satisfied[i]):
+        for u, v in sorted((sig - task.d, sig - task.c) for sig in task.witnesses):
             if u > lo:  # sweep: a gap in the union of the covered intervals
                 return True
             lo = max(lo, v)
@@ -284,11 +489,21 @@ class _Planner:
 
     def _always_windows(self) -> list[tuple[tuple[Predicate, ...], float, float]]:
         """Windows on which predicates must hold at every instant (checked along segments)."""
-        out = [(t.preds, t.a, t.b) for t in self.tasks if t.kind == "G"]
-        out += [(t.preds, *self._fg_window_of(i)) for i, t in enumerate(self.tasks) if t.kind == "FG"]
+        return [(t.preds, t.a, t.b) for t in self._tasks() if t.kind == "G"]
+
+    def _point_times(self) -> list[float]:
+        """Times of the point tasks violated on the current trajectory and not tried since it changed."""
+        out = []
+        for t in self._tasks():
+            if t.kind == "G" and t.a == t.b and t.a > _MIN_GAP and t.key not in self._tried:
+                x = self._interp(np.array([t.a]))
+                if min(p.fn(x, np.array([t.a]))[0] for p in t.preds) < self.params.robustness_margin:
+                    self._tried.add(t.key)
+                    out.append(t.a)
         return out
 
-    # samples
+    # ------------------------------------------------------------ samples
+
     def _interp(self, t: np.ndarray) -> np.ndarray:
         return linear_trajectory(self.times, self.positions, t)
 
@@ -330,7 +545,7 @@ class _Planner:
             cost, grad, done = self._hinge(x, s, preds)
         return x, done
 
-    def _blockers(self, x: np.ndarray, balls: list, k: int, active: frozenset[int]) -> list[int]:
+    def _blockers(self, x: np.ndarray, balls: list, k: int, active: frozenset[str]) -> list[int]:
         """Neighbours whose speed ball stops the descent and that serve no G task beyond `active`.
 
         Serving an F (or G F) does not protect a sample: removing it re-activates the F, which a
@@ -338,59 +553,55 @@ class _Planner:
         """
         out = []
         for (c, r), j in zip(balls, (k - 1, k)):
-            role = self.roles[j]
-            if role is not None and role - self.point_tasks <= active and np.linalg.norm(x - c) >= r * (1 - 1e-6):
+            if j == 0 or np.linalg.norm(x - c) < r * (1 - 1e-6):
+                continue
+            served = {t.key for t in self._tasks() if t.kind == "G" and t.a <= self.times[j] <= t.b}
+            if served <= active:
                 out.append(j)
         return out
 
-    def _satisfies(self, s: float, x: np.ndarray) -> list[int]:
-        """F and G F tasks for which the sample (s, x) is a satisfying sample that they still need."""
-        out = []
-        for i in self.satisfied:
-            task = self.tasks[i]
-            needed = (task.a <= s <= task.b and not self.satisfied[i]) if task.kind == "F" else self._gf_uncovered(i, s)
+    def _satisfies(self, s: float, x: np.ndarray) -> bool:
+        """Whether the sample (s, x) satisfies an F or G F task that still needs a sample at s."""
+        for task in self._tasks():
+            if task.kind == "G":
+                continue
+            needed = (task.a <= s <= task.b and not task.witnesses) if task.kind == "F" else self._gf_uncovered(task, s)
             if needed and all(p.fn(x[None], np.array([s]))[0] >= self.params.robustness_margin for p in task.preds):
-                out.append(i)
-        return out
+                return True
+        return False
 
-    def _insert(self, k: int, s: float, x: np.ndarray, iteration: int, forced: bool, role: frozenset[int]) -> None:
+    def _insert(self, k: int, s: float, x: np.ndarray, iteration: int, forced: bool) -> None:
         self.times = np.insert(self.times, k, s)
         self.positions = np.insert(self.positions, k, x, axis=0)
         self.inserted_at = np.insert(self.inserted_at, k, iteration)
         self.forced_flags = np.insert(self.forced_flags, k, forced)
-        self.roles.insert(k, role)
-        self._fg_window.clear()
+        self._changed()
 
     def _remove(self, k: int) -> None:
-        s = self.times[k]
-        for sat in self.satisfied.values():
-            if s in sat:
-                sat.remove(s)
         for name in ("times", "positions", "inserted_at", "forced_flags"):
             setattr(self, name, np.delete(getattr(self, name), k, axis=0))
-        del self.roles[k]
-        self._fg_window.clear()
+        self._changed()
 
-    def _sample(self, s: float, iteration: int, forced: bool) -> int | None:
-        """One MAPS^2 sample at time s; the index where it was inserted, or None.
+    def _sample(self, s: float, iteration: int, forced: bool) -> bool:
+        """One MAPS^2 sample at time s; whether it was inserted.
 
         A sample is inserted only when it satisfies its active predicates (to the descent margin)
         after having had to move, or when it satisfies an F it serves. A neighbour whose speed
         ball blocks the descent, and that serves no other task, is removed and the descent retried.
+        A failed descent counts against the choices behind the tasks it failed.
         """
         k = int(np.searchsorted(self.times, s))
         next_gap = self.times[k] - s if k < len(self.times) else np.inf
         if min(s - self.times[k - 1], next_gap) < _MIN_GAP:
-            return None
+            return False
         active = self._active(s)
-        preds = [p for i in sorted(active) for p in self.tasks[i].preds]
+        preds = [p for t in self._tasks() if t.key in active for p in t.preds]
         if not preds:
-            return None
+            return False
         x0 = self._interp(np.array([s]))[0]
         if self._hinge(x0, s, preds)[0] == 0.0:  # nothing to correct here
-            satisfies = self._satisfies(s, x0)
-            if not satisfies:
-                return None
+            if not self._satisfies(s, x0):
+                return False
             x = x0
         else:
             while True:
@@ -404,12 +615,14 @@ class _Planner:
                 k = int(np.searchsorted(self.times, s))
                 x0 = self._interp(np.array([s]))[0]
             if not done:
-                return None
-            satisfies = self._satisfies(s, x)
-        self._insert(k, s, x, iteration, forced, active | frozenset(satisfies))
-        for i in satisfies:
-            self.satisfied[i].append(s)
-        return k
+                self._descent_failed(s, x, balls, active)
+                return False
+        for t in self._tasks():
+            if t.key in active:
+                for key in t.choices:
+                    self.fails[key] = 0
+        self._insert(k, s, x, iteration, forced)
+        return True
 
     def _worst_on_segment(self, k: int) -> float | None:
         """Time of the worst G violation (below the margin) on the segment from sample k to k + 1."""
@@ -429,9 +642,10 @@ class _Planner:
         return None if worst[j] >= self.params.robustness_margin else float(tt[j])
 
     def _snapshot(self, rob: DenseRobustness) -> Maps2Result:
+        tasks = tuple(self._tasks())
         return Maps2Result(
             self.times.copy(), self.positions.copy(), self.inserted_at.copy(), self.forced_flags.copy(),
-            rob, 0, 0.0, self.seed,
+            rob, 0, 0.0, self.seed, tasks=tasks, choices=tuple(self._instance[1]),
         )
 
     def robustness(self, phi: Formula | None = None) -> DenseRobustness:
@@ -447,15 +661,21 @@ class _Planner:
         run_best, run_best_at = best.robustness.value, 0
         for it in range(1, self.params.max_iterations + 1):
             if it - run_best_at > self.params.restart_after:
-                # Stalled (an early sample in a bad place can block the rest): start afresh,
-                # keeping the best trajectory found so far.
+                # Stalled (an early sample in a bad place, or a bad choice, can block the rest):
+                # re-draw the failing choices and start afresh, keeping the best trajectory so far.
+                self._redraw_failing()
                 self._reset()
                 queue.clear()
                 run_best, run_best_at = -np.inf, it
+            if not queue:
+                queue.extend(self._point_times())
             forced = bool(queue)
             s = queue.popleft() if forced else float(self.rng.uniform(0.0, self.T))
-            k = self._sample(s, it, forced)
-            if k is None:
+            if not self._sample(s, it, forced):
+                continue
+            self._tasks()  # the instantiation after the insertion may remove samples
+            k = int(np.searchsorted(self.times, s))
+            if k == len(self.times) or self.times[k] != s:
                 continue
             for seg in (k - 1, k):
                 worst = self._worst_on_segment(seg) if seg + 1 < len(self.times) else None
