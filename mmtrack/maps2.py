@@ -53,7 +53,9 @@ descent retried (an F-serving neighbour may go: its F is re-activated).
 
 A run that has not improved for `restart_after` iterations starts again from the start alone.
 The loop keeps the best trajectory so far (robustness of the linear trajectory on a grid of
-`robustness_dt` s) and stops once that robustness exceeds `robustness_margin`. It plans for phi
+`robustness_dt` s) and stops once that robustness exceeds `robustness_margin`, which phi may reach
+by other instants than the chosen ones: the result records the instantiation re-fitted to its
+samples (a choice whose option fails there takes the option most robust there). It plans for phi
 with its G windows over predicates widened by `window_padding` s (see `pad_always_windows`); the
 result's robustness is phi's own.
 """
@@ -154,7 +156,9 @@ class Maps2Result:
     time_s: float
     seed: int
     history: tuple[tuple[int, float], ...] = field(default=())  # (iteration, robustness) evaluations
-    tasks: tuple[AtomicTask, ...] = field(default=())  # the instantiation the samples were planned for
+    # The instantiation the samples satisfy phi by: each choice as planned if its option holds on
+    # them, else the option most robust there.
+    tasks: tuple[AtomicTask, ...] = field(default=())
     choices: tuple[Choice, ...] = field(default=())
 
     def p_WO(self, t: np.ndarray) -> np.ndarray:
@@ -334,8 +338,10 @@ class _Planner:
         ok = np.min([p.fn(x, t) for p in preds], axis=0) >= self.params.robustness_margin if len(t) else []
         return tuple(t[ok])
 
-    def _instantiate(self) -> tuple[list[AtomicTask], list[Choice]]:
-        """The atomic tasks and the choices made for the padded phi (see the module docstring)."""
+    def _instantiate(self, fit: bool = False) -> tuple[list[AtomicTask], list[Choice]]:
+        """The atomic tasks and the choices made for the padded phi (see the module docstring).
+        `fit`: each choice is kept if its option holds on the current trajectory, and otherwise
+        set to the option most robust there (how a result satisfies phi)."""
         tasks: list[AtomicTask] = []
         made: list[Choice] = []
 
@@ -343,6 +349,9 @@ class _Planner:
             self.context[key] = (f, lo, hi)
             if key not in self.choices:
                 self.choices[key] = self._best(key)
+            if fit and self._score(f, lo, hi, self.choices[key]) <= 0.0:
+                options = self._options(f)
+                self.choices[key] = float(options[np.argmax([self._score(f, lo, hi, v) for v in options])])
             v = self.choices[key]
             chosen = str(f.args[int(v)]) if isinstance(f, Or) else (f"t* = {lo + v:.2f} s" if lo == hi else f"offset {v:.2f} s")
             made.append(Choice(key, str(f), "branch" if isinstance(f, Or) else "offset", v, chosen, self.redraws.get(key, 0)))
@@ -642,10 +651,9 @@ class _Planner:
         return None if worst[j] >= self.params.robustness_margin else float(tt[j])
 
     def _snapshot(self, rob: DenseRobustness) -> Maps2Result:
-        tasks = tuple(self._tasks())
         return Maps2Result(
             self.times.copy(), self.positions.copy(), self.inserted_at.copy(), self.forced_flags.copy(),
-            rob, 0, 0.0, self.seed, tasks=tasks, choices=tuple(self._instance[1]),
+            rob, 0, 0.0, self.seed,
         )
 
     def robustness(self, phi: Formula | None = None) -> DenseRobustness:
@@ -691,9 +699,13 @@ class _Planner:
                 best = self._snapshot(rob)
             if rob.value > self.params.robustness_margin:
                 break
+        self.times, self.positions = best.times, best.positions
+        self._changed()
+        tasks, made = self._instantiate(fit=True)
         best = replace(
             best, robustness=dense_robustness(self.phi, best.p_WO, 0.0, self.T, self.params.robustness_dt),
             iterations=it, time_s=time.perf_counter() - start, history=tuple(history),
+            tasks=tuple(tasks), choices=tuple(made),
         )
         if best.robustness.value <= 0.0:
             raise Maps2Error(

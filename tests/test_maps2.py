@@ -138,7 +138,7 @@ def test_waypoints_under_until(seed):
     assert (at.kind, at.a, at.b) == ("G", t_star, t_star)  # a point task
     assert (then.kind, then.a, then.b) == ("F", t_star, t_star + 5) and then.witnesses
     assert (left.kind, left.a, left.b) == ("G", 0, t_star)
-    assert 2.0 / 0.35 < t_star <= 14  # (-0.5, 0) is 2 m from the start
+    assert (2.0 - 0.25) / 0.35 < t_star <= 14  # its ball is 1.75 m from the start
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -179,8 +179,8 @@ def test_depth_three(formula, kinds):
         assert sorted(t.kind for t in plan.maps2.tasks) == kinds
 
 
-def test_until_window_offset_is_redrawn_when_unreachable():
-    # x >= -1.5 is 1 m from the start: an offset below ~3 s cannot be met and must be re-drawn.
+def test_until_over_a_window_takes_a_reachable_offset():
+    # x >= -1.5 is 1 m from the start: an offset below ~3 s cannot be met (seed 1 draws 2.8 s first).
     for seed in range(4):
         plan = plan_checked("G[0,12]((clearance >= 0.3) U[0, 6] (x >= -1.5))", seed)
         (choice,) = plan.maps2.choices
