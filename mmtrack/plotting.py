@@ -6,6 +6,7 @@ import numpy as np
 from matplotlib.patches import Circle, Polygon
 
 from mmtrack import formation
+from mmtrack.maps2 import Maps2Result
 from mmtrack.scenario import Scenario
 
 
@@ -91,6 +92,35 @@ def fig_postprocessing(times: np.ndarray, positions: np.ndarray, smoothed, max_s
     axes[0].set_title("Post-processing of trajectories from MAPS$^2$")
     fig.tight_layout()
     return fig
+
+
+def plot_validity_domains(result: Maps2Result, ax: plt.Axes | None = None) -> plt.Axes:
+    """The atomic tasks MAPS^2 planned for, one row each on a time axis (s): a G task's window
+    (solid; a point task as a diamond), an F task's window (light) and a G F task's span
+    [a + c, b + d] (hatched), with the samples that satisfy them (x); the choices in the title."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(9, 0.5 + 0.45 * len(result.tasks)))
+    colours = {"G": "tab:green", "F": "tab:orange", "GF": "tab:purple"}
+    for row, task in enumerate(result.tasks):
+        colour = colours[task.kind]
+        if task.kind == "G" and task.a == task.b:
+            ax.plot(task.a, row, "D", color=colour, ms=8)
+        elif task.kind == "G":
+            ax.barh(row, task.b - task.a, left=task.a, height=0.5, color=colour)
+        elif task.kind == "F":
+            ax.barh(row, task.b - task.a, left=task.a, height=0.5, color=colour, alpha=0.35)
+        else:
+            ax.barh(row, task.b + task.d - task.a - task.c, left=task.a + task.c, height=0.5, color=colour,
+                    alpha=0.35, hatch="//")
+        ax.plot(task.witnesses, [row] * len(task.witnesses), "kx", ms=7)
+    labels = [f"{t.kind}: {t.text if len(t.text) < 40 else t.text[:37] + '...'}" for t in result.tasks]
+    ax.set_yticks(range(len(result.tasks)), labels, fontsize=8)
+    ax.set_ylim(len(result.tasks) - 0.5, -0.5)
+    ax.set_xlabel("t [s]")
+    chosen = "; ".join(f"{c.formula if len(c.formula) < 50 else c.formula[:47] + '...'} -> {c.chosen}" for c in result.choices)
+    ax.set_title("validity domains" + (f"\n{chosen}" if chosen else ""), fontsize=8, loc="left")
+    ax.grid(axis="x", lw=0.3)
+    return ax
 
 
 def fig_footprints(scenario: Scenario, footprint, p_WO: np.ndarray) -> plt.Figure:
