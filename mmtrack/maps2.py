@@ -353,8 +353,11 @@ class _Planner:
                 options = self._options(f)
                 self.choices[key] = float(options[np.argmax([self._score(f, lo, hi, v) for v in options])])
             v = self.choices[key]
-            chosen = str(f.args[int(v)]) if isinstance(f, Or) else (f"t* = {lo + v:.2f} s" if lo == hi else f"offset {v:.2f} s")
-            made.append(Choice(key, str(f), "branch" if isinstance(f, Or) else "offset", v, chosen, self.redraws.get(key, 0)))
+            if isinstance(f, Or):
+                kind, chosen = "branch", str(f.args[int(v)])
+            else:
+                kind, chosen = "offset", f"t* = {lo + v:.2f} s" if lo == hi else f"offset {v:.2f} s"
+            made.append(Choice(key, str(f), kind, v, chosen, self.redraws.get(key, 0)))
             return v
 
         def need(f: Formula, lo: float, hi: float, key: str, on: tuple[str, ...]) -> None:
@@ -456,11 +459,11 @@ class _Planner:
 
     def _redraw_failing(self) -> None:
         """Before a restart: re-draw every choice behind a task the current trajectory violates."""
-        dt = self.params.robustness_dt
+        dt, margin = self.params.robustness_dt, self.params.robustness_margin
         keys = {
             key
             for t in self._tasks()
-            if t.choices and dense_robustness(t.formula, self._interp, 0.0, self.T, dt).value < self.params.robustness_margin
+            if t.choices and dense_robustness(t.formula, self._interp, 0.0, self.T, dt).value < margin
             for key in t.choices
         }
         if keys:

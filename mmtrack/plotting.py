@@ -117,7 +117,8 @@ def plot_validity_domains(result: Maps2Result, ax: plt.Axes | None = None) -> pl
     ax.set_yticks(range(len(result.tasks)), labels, fontsize=8)
     ax.set_ylim(len(result.tasks) - 0.5, -0.5)
     ax.set_xlabel("t [s]")
-    chosen = "; ".join(f"{c.formula if len(c.formula) < 50 else c.formula[:47] + '...'} -> {c.chosen}" for c in result.choices)
+    chosen = "; ".join(f"{c.formula[:47] + '...' if len(c.formula) > 50 else c.formula} -> {c.chosen}"
+                       for c in result.choices)
     ax.set_title("validity domains" + (f"\n{chosen}" if chosen else ""), fontsize=8, loc="left")
     ax.grid(axis="x", lw=0.3)
     return ax
