@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from mmtrack.scenario import Scenario, ScenarioError
-from mmtrack.stl import Formula, STLError, Waypoint, _fmt, predicates, waypoints
+from mmtrack.stl import Formula, STLError, Waypoint, _fmt, predicates, reach_predicates, waypoints
 from mmtrack.stl_parser import ParseError, parse_formula
 
 
@@ -19,19 +19,27 @@ def task_formula(scenario: Scenario) -> Formula:
 
 
 def check_task(scenario: Scenario) -> list[str]:
-    """Parse the task and check its waypoints (centres of reach predicates); summary lines.
+    """Parse the task, check that MAPS^2 can plan it and check its waypoints (centres of reach
+    predicates under any operator); summary lines.
 
-    Rejects (ScenarioError) a waypoint outside the workspace or inside an obstacle, and one that
-    the object cannot reach in its time window at `task.max_object_speed` along a straight line
-    (a necessary condition) from the start or from another waypoint.
+    Rejects (ScenarioError) a formula MAPS^2 cannot plan (naming the subformula and the reason), a
+    waypoint outside the workspace or inside an obstacle, and a required waypoint that the object
+    cannot reach in its time window at `task.max_object_speed` along a straight line (a necessary
+    condition) from the start or from another required waypoint.
     """
+    from mmtrack.maps2 import plannability
+
     phi = task_formula(scenario)
     task = scenario.task
     if phi.horizon > task.horizon + 1e-9:
         raise ScenarioError("task.horizon", f"the formula looks {_fmt(phi.horizon)} s ahead, beyond the horizon {_fmt(task.horizon)} s")
+    problem = plannability(phi)
+    if problem:
+        raise ScenarioError("task.formula", f"MAPS^2 {problem}")
+    every = reach_predicates(phi)
     wps = waypoints(phi)
     (x0, x1), (y0, y1) = scenario.workspace.x, scenario.workspace.y
-    for w in wps:
+    for w in every:
         c = np.array(w.center)
         if not (x0 <= c[0] <= x1 and y0 <= c[1] <= y1):
             raise ScenarioError("task.formula", f"waypoint {list(w.center)} of {w.text} is outside the workspace")
@@ -55,7 +63,10 @@ def check_task(scenario: Scenario) -> list[str]:
                 )
             if speed > tightest[0]:
                 tightest = (speed, f"{wi.text} -> {wj.text}")
-    lines = [f"task: {len(wps)} waypoint{'s' if len(wps) != 1 else ''}, formula horizon {_fmt(phi.horizon)} s (task horizon {_fmt(task.horizon)} s)"]
+    optional = len(every) - len(wps)
+    lines = [f"task: {len(every)} waypoint{'s' if len(every) != 1 else ''} ({len(wps)} required"
+             + (f", {optional} under '|'" if optional else "") + f"), formula horizon {_fmt(phi.horizon)} s "
+             f"(task horizon {_fmt(task.horizon)} s)"]
     if tightest[1]:
         lines.append(f"task: tightest straight-line speed {tightest[0]:.3g} m/s of {task.max_object_speed:g} ({tightest[1]})")
     return lines + check_margins(scenario, phi)

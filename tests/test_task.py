@@ -67,3 +67,30 @@ def test_eventually_waypoints_use_their_whole_window():
     bad = with_task(s, formula="F[5,12](norm(p - [2.5, 0, 0.6]) <= eps)")  # 4.75 m in 12 s: 0.4 m/s
     with pytest.raises(ScenarioError, match="needs 0.396 m/s"):
         check_task(bad)
+
+
+def _with_formula(quick, formula):
+    return dataclasses.replace(quick, task=dataclasses.replace(quick.task, formula=formula))
+
+
+def test_check_reports_reach_predicates_under_any_operator(quick):
+    s = _with_formula(quick, "(clearance >= 0.4) U[0, 18] (norm(p - [2.5, 0, 0.6]) <= eps)"
+                             " | F[5, 15](norm(p - [1.5, 0, 0.6]) <= eps)")
+    assert check_task(s)[0].startswith("task: 2 waypoints (0 required, 2 under '|')")
+    s = _with_formula(quick, "G[0, 20](clearance >= 0.4) & ((clearance >= 0.45) U[0, 18] (norm(p - [2.5, 0, 0.6]) <= eps))")
+    assert check_task(s)[0].startswith("task: 1 waypoint (1 required)")
+
+
+def test_check_names_what_maps2_cannot_plan(quick, tmp_path, capsys):
+    import yaml
+
+    from mmtrack.cli import main
+
+    data = yaml.safe_load((DATA / "quick.yaml").read_text())
+    data["task"]["formula"] = "G[0, 20](clearance >= 0.4) & !((x <= 0) U[0, 10] (norm(p - [2.5, 0, 0.6]) <= eps))"
+    path = tmp_path / "release.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith("mmtrack: error: task.formula: MAPS^2 cannot plan !((x <= 0) U[0, 10]") and "release" in err
