@@ -469,22 +469,25 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario_from_dict(data, source=str(path))
 
 
-# The largest plant steps measured stable (quick.yaml held still for 1 s, drift < 1 mm): the bushing
-# grasp at its default 1e5 N/m, 200 N*s/m at 2 ms (2.5 ms diverges: the plant integrates force
-# elements explicitly), the weld (a SAP constraint, implicit) at 10 ms.
-BUSHING_MAX_STEP = 2.0e-3  # s
+# The largest plant steps measured stable: the bushing grasp at its default 1e5 N/m, 200 N*s/m and
+# 1e3 N*m/rad in the quick.yaml closed loop at 1.5 ms (the same outcomes as at 1 ms to 0.3 mm; 2 ms
+# diverges in motion although holding still survives it: the plant integrates force elements
+# explicitly); the weld (a SAP constraint, implicit) holding still at 10 ms.
+BUSHING_MAX_STEP = 1.5e-3  # s
 WELD_MAX_STEP = 1.0e-2  # s
 
 
 def max_time_step(team: TeamSpec) -> float:
     """The largest stable discrete step (s) for the team's grasp: for the bushing, the measured
-    BUSHING_MAX_STEP scaled as an explicit spring (1 / sqrt(k)) and damper (1 / c) from the defaults."""
+    BUSHING_MAX_STEP scaled as explicit springs (1 / sqrt(k)) and dampers (1 / c) from the defaults."""
     if team.grasp_model == "weld":
         return WELD_MAX_STEP
     b, d = team.bushing, BushingSpec()
-    k = math.sqrt(d.translational_stiffness / b.translational_stiffness)
-    c = d.translational_damping / b.translational_damping if b.translational_damping > 0 else 1.0
-    return BUSHING_MAX_STEP * min(1.0, k, c)
+    scale = [math.sqrt(d.translational_stiffness / b.translational_stiffness),
+             math.sqrt(d.rotational_stiffness / b.rotational_stiffness)]
+    scale += [dv / bv for dv, bv in ((d.translational_damping, b.translational_damping),
+                                     (d.rotational_damping, b.rotational_damping)) if bv > 0]
+    return BUSHING_MAX_STEP * min([1.0] + scale)
 
 
 def check_world(s: Scenario) -> None:

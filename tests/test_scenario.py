@@ -137,7 +137,7 @@ SLIPPED = [
     ("infinite size", _edit(["object", "size"], [float("inf"), 0.5, 0.1]), "object.size[0]", "finite"),
     ("nan mass", _edit(["object", "mass"], float("nan")), "object.mass", "finite"),
     ("time step too large", _edit(["simulation"], {"plant": {"time_step": 5.0}}), "simulation.plant.time_step",
-     "exceeds 0.002 s"),
+     "exceeds 0.0015 s"),
     ("weld allows larger steps, not huge ones", _edit(["team", "grasp_model"], "weld") | {"simulation": {"plant": {"time_step": 0.05}}},
      "simulation.plant.time_step", "exceeds 0.01 s"),
     ("infinite time step", _edit(["simulation"], {"plant": {"time_step": float("inf")}}), "simulation.plant.time_step",
