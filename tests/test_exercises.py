@@ -1,73 +1,50 @@
 """The exercise checkers: a correct solution passes, the placeholder is 'not implemented yet',
 and typical mistakes fail with a message that names the mistake."""
-import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mmtrack import exercises as ex
 from mmtrack.exercises.grader import main
+from mmtrack.exercises.registry import EXERCISES, exercise
 from mmtrack.exercises.report import MAX_MESSAGES
 from mmtrack.exercises.until_robustness import until_reference
 
-G = 9.81
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def placeholder(*args):
     raise NotImplementedError("your code here")
 
 
-# ----------------------------------------------------------------- solutions and their mistakes
+# ------------------------------------------- the instructor's solutions (course/solutions) and mistakes
 
 
-def formation_bases(p, yaw, n, radius, theta0, *, rotate=True, centre=True):
-    th = theta0 + 2 * np.pi * np.arange(n) / n
-    off = radius * np.stack([np.cos(th), np.sin(th)], axis=1)
-    if rotate:
-        c, s = math.cos(yaw), math.sin(yaw)
-        off = off @ np.array([[c, -s], [s, c]]).T
-    return (p if centre else 0) + off
+def solution(notebook):
+    """The function that course/solutions/NN_<function>.py defines."""
+    ex = exercise(notebook)
+    namespace = {}
+    exec((ROOT / "course" / "solutions" / f"{ex.notebook}_{ex.function}.py").read_text(), namespace)
+    return namespace[ex.function]
 
 
-def until_robustness(t, r1, r2, a, b, *, left_from_a=False, closed=True):
-    best = -np.inf
-    inside = (t >= t[0] + a) & (t <= t[0] + b) if closed else (t > t[0] + a) & (t < t[0] + b)
-    for k in np.nonzero(inside)[0]:
-        start = np.searchsorted(t, t[0] + a) if left_from_a else 0
-        best = max(best, min(r2[k], r1[start : k + 1].min()))
-    return best
+formation_bases, until_robustness, hermite_basis, superellipse, collision_potential, payload_pd_law, held_target = (
+    solution(e.notebook) for e in EXERCISES
+)
 
 
-def hermite_basis(s, *, swap23=False):
-    h = [2 * s**3 - 3 * s**2 + 1, -2 * s**3 + 3 * s**2, s**3 - 2 * s**2 + s, s**3 - s**2]
-    if swap23:
-        h[2], h[3] = h[3], h[2]
-    return h
+def open_window_until(t, r1, r2, a, b):
+    """The window (t + a, t + b) taken open: phi2 ignored exactly at its ends."""
+    ends = np.isclose(t, t[0] + a) | np.isclose(t, t[0] + b)
+    return until_robustness(t, r1, np.where(ends, -np.inf, r2), a, b)
 
 
-def superellipse(b, c, a, *, power=4):
-    return float(np.sum(((np.asarray(b) - c) / a) ** power))
-
-
-def collision_potential(d, alpha, d_safe, k, *, weight=True, slope_factor=2.0):
-    w = k * np.exp(-4 * alpha * d_safe * (d - d_safe)) if weight else k
-    phi = w * np.exp(-alpha * (d - d_safe) ** 2)
-    return phi, -slope_factor * alpha * (d + d_safe) * phi
-
-
-def payload_pd_law(plant, context, q_des, kp, kv, payload_kg, *, ff_sign=1.0, gravity=True):
-    q, v = plant.GetPositions(context), plant.GetVelocities(context)
-    tau = -kp * (q - q_des) - kv * v
-    if gravity:
-        tau = tau - plant.CalcGravityGeneralizedForces(context)
-    return tau + ff_sign * ex.tcp_jacobian(plant, context).T @ np.array([0.0, 0.0, payload_kg * G])
-
-
-def held_target(t, update_times, targets, *, side="right"):
-    k = np.searchsorted(update_times, t, side=side) - 1
-    return targets[np.clip(k, 0, None)]
+def until_from_a(t, r1, r2, a, b):
+    """phi1 required only from t + a on."""
+    return until_robustness(t, np.where(t < t[0] + a - 1e-12, np.inf, r1), r2, a, b)
 
 
 CASES = {
@@ -100,20 +77,22 @@ def test_placeholder_is_not_implemented_yet(name):
 @pytest.mark.parametrize(
     "name, wrong, expected",
     [
-        ("formation", lambda *a: formation_bases(*a, rotate=False), "yaw is missing"),
-        ("formation", lambda *a: formation_bases(*a, centre=False), "centre p_WO_xy is missing"),
+        ("formation", lambda p, yaw, *a: formation_bases(p, 0.0, *a), "yaw is missing"),
+        ("formation", lambda p, *a: formation_bases(np.zeros(2), *a), "centre p_WO_xy is missing"),
         ("formation", lambda *a: formation_bases(*a).T, "expected (3, 2) (transposed?)"),
-        ("until", lambda *a: until_robustness(*a, left_from_a=True), "phi1 must hold from t itself"),
-        ("until", lambda *a: until_robustness(*a, closed=False), "the window [t + a, t + b] is closed"),
-        ("hermite", lambda s: hermite_basis(s, swap23=True), "your h2 looks like the paper's h3"),
+        ("until", until_from_a, "phi1 must hold from t itself"),
+        ("until", open_window_until, "the window [t + a, t + b] is closed"),
+        ("hermite", lambda s: np.array(hermite_basis(s))[[0, 1, 3, 2]], "your h2 looks like the paper's h3"),
         ("hermite", lambda s: hermite_basis(s)[:3], "returned shape (3, 4); expected (4, 4)"),
-        ("superellipse", lambda *a: superellipse(*a, power=2), "uses 4th powers"),
-        ("potential", lambda *a: collision_potential(*a, weight=False), "the weight w(d) is missing"),
-        ("potential", lambda *a: collision_potential(*a, slope_factor=1.0), "slope of your own phi"),
-        ("pd", lambda *a: payload_pd_law(*a, ff_sign=0.0), "payload feed-forward J_E^T (0, 0, m g) is missing"),
-        ("pd", lambda *a: payload_pd_law(*a, ff_sign=-1.0), "feed-forward J_E^T (0, 0, m g) has the wrong sign"),
-        ("pd", lambda *a: payload_pd_law(*a, gravity=False), "gravity compensation g(q) = -CalcGravityGeneralizedForces is missing"),
-        ("hold", lambda *a: held_target(*a, side="left"), "the interval [t_k, t_k+1) is closed on the left"),
+        ("superellipse", lambda b, c, a: float(np.sum(((b - c) / a) ** 2)), "uses 4th powers"),
+        ("potential", lambda d, al, ds, k: (k * np.exp(-al * (d - ds) ** 2), 0 * d), "the weight w(d) is missing"),
+        ("potential", lambda *a: (collision_potential(*a)[0], collision_potential(*a)[1] / 2), "slope of your own phi"),
+        ("pd", lambda *a: payload_pd_law(*a[:5], 0.0), "payload feed-forward J_E^T (0, 0, m g) is missing"),
+        ("pd", lambda *a: payload_pd_law(*a[:5], -a[5]), "feed-forward J_E^T (0, 0, m g) has the wrong sign"),
+        ("pd", lambda plant, ctx, *a: payload_pd_law(plant, ctx, *a) + plant.CalcGravityGeneralizedForces(ctx),
+         "gravity compensation g(q) = -CalcGravityGeneralizedForces is missing"),
+        ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t, side="left") - 1, 0, None)],
+         "the interval [t_k, t_k+1) is closed on the left"),
         ("hold", lambda t, tk, q: np.stack([np.interp(t, tk, c) for c in q.T], axis=1), "that interpolates between targets"),
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)], "must not look into the future"),
     ],
@@ -131,7 +110,7 @@ def test_wrong_value_says_what_it_should_be():
 
 
 def test_pd_law_payload_sag_is_reported():
-    result = ex.check_pd_law(lambda *a: payload_pd_law(*a, ff_sign=0.0))
+    result = ex.check_pd_law(lambda *a: payload_pd_law(*a[:5], 0.0))
     assert any("settles" in m and "from q_des" in m for m in result.messages), result
 
 
@@ -155,8 +134,6 @@ def test_until_reference_is_the_library():
     t = np.sort(np.concatenate([[0.0, 0.5, 1.5, 2.0], rng.uniform(0, 2, 30)]))
     r1, r2 = rng.normal(size=len(t)), rng.normal(size=len(t))
     assert until_reference(t, r1, r2, 0.5, 1.5) == pytest.approx(until_robustness(t, r1, r2, 0.5, 1.5), abs=1e-12)
-
-
 def test_command_line_grades_files_and_notebook_cells(tmp_path, capsys):
     good = tmp_path / "good.py"
     good.write_text("import numpy as np\n\ndef superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))\n")

@@ -14,20 +14,22 @@ any other exception is reported with the input that caused it.
 | 03       | `superellipse`              | `check_superellipse`          | `mmtrack.footprint.SuperEllipse`   |
 | 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
 | 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.arm` (simulated)          |
-| 06       | `held_target`               | `check_zero_order_hold`       | the paper's hold on [t_k, t_k+1)   |
+| 06       | `held_target`               | `check_zero_order_hold`       | `mmtrack.hold.held_values`         |
 
 Each checker lives in the module named after the student's function (e.g.
-`mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report`; `registry` lists them.
-Grading outside the notebook (`grader`): `python -m mmtrack.exercises FILE...` runs the checkers on
-the functions defined in .py files, or in the cells tagged `exercise` of notebooks.
+`mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report`; `registry` lists them
+with their points. A checker computes its expected values before it calls the student, and
+withholds the library's own answer meanwhile (`answers`). Grading outside the notebook (`grader`):
+`python -m mmtrack.exercises FILE...` runs the checkers on the functions defined in .py files, or in
+the cells tagged `exercise` of notebooks.
 """
 from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
-from mmtrack.exercises.held_target import check_zero_order_hold, held_reference
+from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
 from mmtrack.exercises.payload_pd_law import check_pd_law, tcp_jacobian
 from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
-from mmtrack.exercises.report import CheckResult
+from mmtrack.exercises.report import Checker, CheckResult
 from mmtrack.exercises.superellipse import check_superellipse
 from mmtrack.exercises.until_robustness import check_until_robustness
 
@@ -35,6 +37,7 @@ __all__ = [
     "EXERCISES",
     "EXERCISE_TAG",
     "CheckResult",
+    "Checker",
     "Exercise",
     "check_collision_potential",
     "check_formation_bases",
@@ -43,6 +46,5 @@ __all__ = [
     "check_superellipse",
     "check_until_robustness",
     "check_zero_order_hold",
-    "held_reference",
     "tcp_jacobian",
 ]

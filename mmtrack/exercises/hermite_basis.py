@@ -1,6 +1,7 @@
 """Notebook 02's exercise: the cubic Hermite basis h0..h3 (`mmtrack.smoothing.hermite`)."""
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable
 
 import numpy as np
@@ -18,37 +19,59 @@ def _hermite_reference(s: np.ndarray) -> np.ndarray:
     return sample_trajectory(hermite(np.array([0.0, 1.0]), x, v), s).T
 
 
-@checker("cubic Hermite basis h0..h3")
-def check_hermite_basis(fn: Callable, report: Report, rng: np.random.Generator) -> None:
-    """`fn(s (M,)) -> (h0, h1, h2, h3)`, four arrays like s: the paper's Section 4.1 basis."""
-    names = ("h0", "h1", "h2", "h3")
+NAMES = ("h0", "h1", "h2", "h3")
+CHECKPOINTS = np.array([0.0, 1.0, 0.5, 0.25])
+SLOPE_STEP = 1e-5
 
-    def values(s: np.ndarray) -> np.ndarray:
-        described = f"s={fmt(s)}"
-        return student_array(call_student(fn, (s.copy(),), described), (4, len(s)), described)
 
-    checkpoints = np.array([0.0, 1.0, 0.5, 0.25])
-    got, want = values(checkpoints), _hermite_reference(checkpoints)
-    for i in range(4):
-        other = {f"your {names[i]} looks like the paper's {names[j]}: keep the order h0, h1, h2, h3": want[j] for j in range(4) if j != i}
-        hint = mistake_hint(got[i], {f"your {names[i]} has the wrong sign": -want[i], **other})
-        for k, s in enumerate(checkpoints):
-            if not report.close(f"{names[i]}({s:g})", got[i, k], want[i, k], hint=hint):
-                break
-    if report.messages:
-        return
-    h = 1e-5
-    slopes = (values(np.array([h, 1.0 + h])) - values(np.array([-h, 1.0 - h]))) / (2 * h)
-    want_slopes = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], float)
-    for i in range(4):
-        for k, s in enumerate((0, 1)):
-            report.close(f"the slope of {names[i]} at s = {s}", slopes[i, k], want_slopes[i, k], tol=1e-4,
-                         hint="h0, h1 carry the end positions (flat at both ends); h2, h3 carry the end velocities")
-    if report.messages:
-        return
+@dataclasses.dataclass(frozen=True)
+class _Case:
+    kind: str  # "values" at the checkpoints, "slopes" at s = 0 and 1, "random" values, "unity" of h0 + h1
+    i: int  # which h_i
+    s: np.ndarray
+    want: np.ndarray  # (4, len(s)) for "values" (all four, for the hints), else h_i's (or h0 + h1's)
+
+
+def _cases(rng: np.random.Generator) -> list[_Case]:
+    at_checkpoints = _hermite_reference(CHECKPOINTS)
+    ends = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], float)  # h_i' at s = 0 and 1
     s = rng.uniform(0.0, 1.0, 50)
-    got, want = values(s), _hermite_reference(s)
-    for i in range(4):
-        worst = int(np.argmax(np.abs(got[i] - want[i])))
-        report.close(f"{names[i]}({s[worst]:.4g})", got[i, worst], want[i, worst])
-    report.close("h0(s) + h1(s) (the positions' weights must sum to 1)", got[0] + got[1], np.ones_like(s))
+    at_random = _hermite_reference(s)
+    return ([_Case("values", i, CHECKPOINTS, at_checkpoints) for i in range(4)]
+            + [_Case("slopes", i, np.array([0.0, 1.0]), ends[i]) for i in range(4)]
+            + [_Case("random", i, s, at_random[i]) for i in range(4)]
+            + [_Case("unity", 0, s, np.ones_like(s))])
+
+
+def _values(fn: Callable, s: np.ndarray) -> np.ndarray:
+    described = f"s={fmt(s)}"
+    return student_array(call_student(fn, (s.copy(),), described), (4, len(s)), described)
+
+
+@checker("cubic Hermite basis h0..h3", _cases, answers=(
+    "mmtrack.smoothing.hermite", "mmtrack.exercises.hermite_basis._hermite_reference"))
+def check_hermite_basis(fn: Callable, case: _Case, report: Report) -> None:
+    """`fn(s (M,)) -> (h0, h1, h2, h3)`, four arrays like s: the paper's Section 4.1 basis."""
+    name = NAMES[case.i]
+    if case.kind == "values":
+        got, want = _values(fn, case.s)[case.i], case.want[case.i]
+        others = {f"your {name} looks like the paper's {NAMES[j]}: keep the order h0, h1, h2, h3": case.want[j]
+                  for j in range(4) if j != case.i}
+        hint = mistake_hint(got, {f"your {name} has the wrong sign": -want, **others})
+        for k, s in enumerate(case.s):
+            if not report.close(f"{name}({s:g})", got[k], want[k], hint=hint):
+                return
+    elif case.kind == "slopes":
+        h = SLOPE_STEP
+        slopes = (_values(fn, case.s + h)[case.i] - _values(fn, case.s - h)[case.i]) / (2 * h)
+        for k, s in enumerate(case.s):
+            if not report.close(f"the slope of {name} at s = {s:g}", slopes[k], case.want[k], tol=1e-4,
+                                hint="h0, h1 carry the end positions (flat at both ends); h2, h3 carry the end velocities"):
+                return
+    elif case.kind == "random":
+        got = _values(fn, case.s)[case.i]
+        worst = int(np.argmax(np.abs(got - case.want)))
+        report.close(f"{name}({case.s[worst]:.4g})", got[worst], case.want[worst])
+    else:
+        got = _values(fn, case.s)
+        report.close("h0(s) + h1(s) (the positions' weights must sum to 1)", got[0] + got[1], case.want)

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
-from mmtrack.exercises.report import Report, Stop, call_student, checker, fmt, student_array
-
+from mmtrack.exercises.report import Report, Stop, call_student, checker, describe_exception, fmt, student_array
 
 
 def tcp_jacobian(plant, context) -> np.ndarray:
@@ -36,11 +35,32 @@ class _StudentLaw:
         return np.asarray(self.fn(plant, context, q_des, self.kp, self.kv, self.payload_kg), float)
 
 
-@checker("PD + gravity law with a payload feed-forward")
-def check_pd_law(fn: Callable, report: Report, rng: np.random.Generator) -> None:
-    """`fn(plant, context, q_des, kp, kv, payload_kg) -> tau (7,)` for the fixed-base Panda of
-    `mmtrack.arm`: tau = -K_p (q - q_des) - K_v qdot + g(q) + J_E(q)^T (0, 0, m g), which
-    holds a payload of m kg at the TCP with no static error."""
+@dataclass(frozen=True)
+class _Torques:
+    """The law at random states (q, qdot, q_des): one check of all of them."""
+
+    arm: Any  # mmtrack.arm.Arm, shared by the cases
+    kp: np.ndarray
+    kv: np.ndarray
+    payload_kg: float
+    states: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+    parts: dict[str, np.ndarray]  # the law's four terms, concatenated over the states
+    want: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Hold:
+    """Hold the payload (its weight as the constant disturbance w) for 1 s at the nominal q."""
+
+    arm: Any
+    kp: np.ndarray
+    kv: np.ndarray
+    payload_kg: float
+    w: np.ndarray
+    paper_offset: float  # rad: where the paper's law settles, ||K_p^-1 w||
+
+
+def _cases(rng: np.random.Generator) -> list[_Torques | _Hold]:
     from mmtrack.arm import make_arm, paper_law
     from mmtrack.notebook import scenario_path
     from mmtrack.scenario import load_scenario
@@ -50,25 +70,40 @@ def check_pd_law(fn: Callable, report: Report, rng: np.random.Generator) -> None
     law = paper_law(arm)
     kp, kv, m = law.kp, law.kv, 2.0
     f = -m * plant.gravity_field().gravity_vector()
-    parts = {"P": [], "D": [], "gravity": [], "feed-forward": []}
-    got, want = [], []
+    states, parts = [], {"P": [], "D": [], "gravity": [], "feed-forward": []}
     for _ in range(12):
         q = arm.q_nominal + rng.uniform(-0.3, 0.3, arm.n)
         v, q_des = rng.uniform(-0.5, 0.5, arm.n), arm.q_nominal + rng.uniform(-0.2, 0.2, arm.n)
         arm.set_state(q, v)
-        described = f"q={fmt(q)}, qdot={fmt(v)}, q_des={fmt(q_des)}, payload_kg={m}"
-        got.append(student_array(call_student(fn, (plant, ctx, q_des.copy(), kp.copy(), kv.copy(), m), described), (arm.n,), described))
-        arm.set_state(q, v)  # whatever the student did to the context
-        pieces = {"P": -kp * (q - q_des), "D": -kv * v, "gravity": -plant.CalcGravityGeneralizedForces(ctx),
-                  "feed-forward": tcp_jacobian(plant, ctx).T @ f}
-        for name, value in pieces.items():
+        states.append((q, v, q_des))
+        for name, value in {"P": -kp * (q - q_des), "D": -kv * v, "gravity": -plant.CalcGravityGeneralizedForces(ctx),
+                            "feed-forward": tcp_jacobian(plant, ctx).T @ f}.items():
             parts[name].append(value)
-        want.append(sum(pieces.values()))
-    got, want = np.concatenate(got), np.concatenate(want)
-    report.checks += 1
-    if not np.allclose(got, want, rtol=1e-6, atol=1e-6):
-        _explain_torques(report, got - want, {k: np.concatenate(v) for k, v in parts.items()})
-    _payload_settles(fn, report, arm, law, m, f)
+    parts = {k: np.concatenate(v) for k, v in parts.items()}
+    arm.set_state(arm.q_nominal, np.zeros(arm.n))
+    w = -tcp_jacobian(plant, ctx).T @ f
+    return [_Torques(arm, kp, kv, m, states, parts, sum(parts.values())),
+            _Hold(arm, kp, kv, m, w, float(np.linalg.norm(w / kp)))]
+
+
+@checker("PD + gravity law with a payload feed-forward", _cases, answers=("mmtrack.control.pd_gravity_torques",))
+def check_pd_law(fn: Callable, case: _Torques | _Hold, report: Report) -> None:
+    """`fn(plant, context, q_des, kp, kv, payload_kg) -> tau (7,)` for the fixed-base Panda of
+    `mmtrack.arm`: tau = -K_p (q - q_des) - K_v qdot + g(q) + J_E(q)^T (0, 0, m g), which
+    holds a payload of m kg at the TCP with no static error."""
+    if isinstance(case, _Hold):
+        _payload_settles(fn, report, case)
+        return
+    arm, m = case.arm, case.payload_kg
+    got = []
+    for q, v, q_des in case.states:
+        arm.set_state(q, v)
+        described = f"q={fmt(q)}, qdot={fmt(v)}, q_des={fmt(q_des)}, payload_kg={m}"
+        args = (arm.plant, arm.context, q_des.copy(), case.kp.copy(), case.kv.copy(), m)
+        got.append(student_array(call_student(fn, args, described), (arm.n,), described))
+    got = np.concatenate(got)
+    if not np.allclose(got, case.want, rtol=1e-6, atol=1e-6):
+        _explain_torques(report, got - case.want, case.parts)
 
 
 _TERMS = {
@@ -98,22 +133,20 @@ def _explain_torques(report: Report, error: np.ndarray, parts: dict[str, np.ndar
             report.fail(f"{_TERMS[name]} is {1 + ci:.4g} times what it should be")
 
 
-def _payload_settles(fn: Callable, report: Report, arm, law, m: float, f: np.ndarray) -> None:
-    """Simulate the arm holding the payload (its weight as the constant disturbance -J_E(q_des)^T f):
-    the law must settle on q_des; the paper's law would settle at K_p^-1 w."""
+def _payload_settles(fn: Callable, report: Report, case: _Hold) -> None:
+    """Simulate the arm holding the payload (its weight as the constant disturbance w): the law
+    must settle on q_des; the paper's law would settle at K_p^-1 w."""
     from mmtrack.arm import simulate_arm
     from mmtrack.disturbances import ConstantDisturbance
 
+    arm = case.arm
     arm.set_state(arm.q_nominal, np.zeros(arm.n))
-    w = -tcp_jacobian(arm.plant, arm.context).T @ f
-    student = _StudentLaw(fn, law.kp, law.kv, m)
+    student = _StudentLaw(fn, case.kp, case.kv, case.payload_kg)
     try:
-        tr = simulate_arm(arm, student, arm.q_nominal, disturbance=ConstantDisturbance(w), duration=1.0)
+        tr = simulate_arm(arm, student, arm.q_nominal, disturbance=ConstantDisturbance(case.w), duration=1.0)
     except Exception as e:  # noqa: BLE001 - the student's law inside the simulator
-        raise Stop(f"simulating your law failed: {type(e).__name__}: {e}") from None
-    report.checks += 1
+        raise Stop(f"simulating your law failed: {describe_exception(e)}") from None
     e_final = float(np.linalg.norm(tr.e[-1]))
     if not math.isfinite(e_final) or e_final > 1e-6:
-        paper = float(np.linalg.norm(w / law.kp))
-        report.fail(f"holding a {m:g} kg payload for 1 s, your law settles {e_final:.3g} rad from q_des; it should settle "
-                    f"on q_des (< 1e-6 rad). Without the feed-forward the paper's law settles {paper:.3g} rad away")
+        report.fail(f"holding a {case.payload_kg:g} kg payload for 1 s, your law settles {e_final:.3g} rad from q_des; it "
+                    f"should settle on q_des (< 1e-6 rad). Without the feed-forward the paper's law settles {case.paper_offset:.3g} rad away")

@@ -2,25 +2,29 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
-
 from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
 from mmtrack.exercises.payload_pd_law import check_pd_law
-from mmtrack.exercises.report import CheckResult
+from mmtrack.exercises.report import Checker
 from mmtrack.exercises.superellipse import check_superellipse
 from mmtrack.exercises.until_robustness import check_until_robustness
 
 
 @dataclass(frozen=True)
 class Exercise:
-    """Which notebook (two-digit prefix) asks for which function, and its checker."""
+    """Which notebook (two-digit prefix) asks for which function, its checker, and what it is worth
+    when graded (partial credit: the share of the checker's checks passed)."""
 
     notebook: str
     function: str
-    check: Callable[[Callable], CheckResult]
+    check: Checker
+    points: float = 10.0
+
+    @property
+    def label(self) -> str:
+        return f"{self.notebook} {self.function}"
 
 
 EXERCISES = (
@@ -33,3 +37,8 @@ EXERCISES = (
     Exercise("06", "held_target", check_zero_order_hold),
 )
 EXERCISE_TAG = "exercise"  # cell tag of the students' code cells
+
+
+def exercise(notebook: str) -> Exercise:
+    """The exercise of the notebook with this two-digit prefix."""
+    return next(e for e in EXERCISES if e.notebook == notebook)

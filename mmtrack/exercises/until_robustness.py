@@ -1,6 +1,7 @@
 """Notebook 01's exercise: the robustness of phi1 U[a,b] phi2 (`mmtrack.stl`)."""
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable
 
 import numpy as np
@@ -35,10 +36,25 @@ def until_reference(t: np.ndarray, r1: np.ndarray, r2: np.ndarray, a: float, b: 
     return stl.robustness(stl.Until(a=a, b=b, left=channel(0), right=channel(1)), t, x)
 
 
-@checker("robustness of phi1 U[a,b] phi2")
-def check_until_robustness(fn: Callable, report: Report, rng: np.random.Generator) -> None:
-    """`fn(t (T,), rho1 (T,), rho2 (T,), a, b) -> float`: the robustness at t[0] of phi1 U[a,b] phi2,
-    given the robustness signals rho1 of phi1 and rho2 of phi2 sampled at times t."""
+@dataclasses.dataclass(frozen=True)
+class _Case:
+    when: str
+    args: tuple  # t, rho1, rho2, a, b
+    want: float
+    mistakes: dict[str, float]
+
+
+def _case(when: str, t: np.ndarray, r1: np.ndarray, r2: np.ndarray, a: float, b: float) -> _Case:
+    mistakes = {
+        "phi1 must hold from t itself, not only from t + a": _until_variant(t, r1, r2, a, b, left_from_a=True),
+        "phi1 only needs to hold up to the time t' where phi2 holds, not over the whole window": _until_variant(t, r1, r2, a, b, left_to_b=True),
+        "the window [t + a, t + b] is closed: include the samples at exactly t + a and t + b": _until_variant(t, r1, r2, a, b, closed=False),
+        "phi2 must hold at some t' inside [t + a, t + b]: your answer looks outside the window": _until_variant(t, r1, r2, 0.0, t[-1] - t[0]),
+    }
+    return _Case(when, (t, r1, r2, a, b), until_reference(t, r1, r2, a, b), mistakes)
+
+
+def _cases(rng: np.random.Generator) -> list[_Case]:
     t = np.arange(11) * 0.125  # 0 .. 1.25 s: exact binary times, samples exactly at the window ends
     ones = np.ones_like(t)
     only = lambda times, yes, no: np.where(np.isin(t, times), yes, no)  # noqa: E731
@@ -54,30 +70,24 @@ def check_until_robustness(fn: Callable, report: Report, rng: np.random.Generato
         ("the window is a point, [0.5, 0.5]", 3 * ones, np.linspace(-1, 1, len(t)), 0.5, 0.5),
         ("a = 0 and phi2 holds at the start only", ones, only([0.0], 0.5, -1.0), 0.0, 0.5),
     ]
-    for text, r1, r2, a_, b_ in named:
-        _until_case(fn, report, f"when {text}", t, r1, r2, a_, b_)
-    for k in range(20):  # random signals: stop at the first miss, the named cases explain it
+    cases = [_case(f"when {text}", t, r1, r2, a_, b_) for text, r1, r2, a_, b_ in named]
+    for k in range(20):
         n = int(rng.integers(5, 40))
         tk = np.sort(np.concatenate([[0.0], rng.uniform(0.0, 2.0, n - 1)]))
         a = float(rng.uniform(0, 1.0))
         b = float(rng.uniform(a, 2.0 - 1e-3))
         tk = np.unique(np.concatenate([tk, [a, b, 2.0]]))
-        if not _until_case(fn, report, f"for random signals (case {k + 1}, a={a:.3g}, b={b:.3g})", tk,
-                           rng.normal(size=len(tk)), rng.normal(size=len(tk)), a, b):
-            return
+        cases.append(_case(f"for random signals (case {k + 1}, a={a:.3g}, b={b:.3g})", tk,
+                           rng.normal(size=len(tk)), rng.normal(size=len(tk)), a, b))
+    return cases
 
 
-def _until_case(fn: Callable, report: Report, when: str, t: np.ndarray, r1: np.ndarray, r2: np.ndarray, a: float, b: float) -> bool:
+@checker("robustness of phi1 U[a,b] phi2", _cases, answers=(
+    "mmtrack.stl.robustness", "mmtrack.stl.robustness_trace", "mmtrack.exercises.until_robustness.until_reference"))
+def check_until_robustness(fn: Callable, case: _Case, report: Report) -> None:
+    """`fn(t (T,), rho1 (T,), rho2 (T,), a, b) -> float`: the robustness at t[0] of phi1 U[a,b] phi2,
+    given the robustness signals rho1 of phi1 and rho2 of phi2 sampled at times t."""
+    t, r1, r2, a, b = case.args
     described = f"t={fmt(t)}, rho1={fmt(r1)}, rho2={fmt(r2)}, a={a:.4g}, b={b:.4g}"
     got = student_array(call_student(fn, (t.copy(), r1.copy(), r2.copy(), a, b), described), (), described)
-    hint = mistake_hint(
-        got,
-        {
-            "phi1 must hold from t itself, not only from t + a": _until_variant(t, r1, r2, a, b, left_from_a=True),
-            "phi1 only needs to hold up to the time t' where phi2 holds, not over the whole window": _until_variant(t, r1, r2, a, b, left_to_b=True),
-            "the window [t + a, t + b] is closed: include the samples at exactly t + a and t + b": _until_variant(t, r1, r2, a, b, closed=False),
-            "phi2 must hold at some t' inside [t + a, t + b]: your answer looks outside the window": _until_variant(t, r1, r2, 0.0, t[-1] - t[0]),
-        },
-        tol=1e-9,
-    )
-    return report.close(f"{when}, the robustness", got, until_reference(t, r1, r2, a, b), tol=1e-9, hint=hint)
+    report.close(f"{case.when}, the robustness", got, case.want, tol=1e-9, hint=mistake_hint(got, case.mistakes, tol=1e-9))
