@@ -1,7 +1,7 @@
-"""Command line: `mmtrack check|plan|run SCENARIO ...`.
+"""Command line: `mmtrack check|plan|run SCENARIO ...` and `mmtrack grade SUBMISSION...`.
 
-Exit codes: 0 success; 1 the run completed but failed the task (`run`); 2 user error;
-130 interrupted (Ctrl-C; what was logged is kept).
+Exit codes: 0 success; 1 the run completed but failed the task (`run`), or not every exercise
+graded passed (`grade`); 2 user error; 130 interrupted (Ctrl-C; what was logged is kept).
 
 User errors (bad scenario, bad arguments, refusing to overwrite) print one line
 `mmtrack: error: <field>: <reason>` and exit 2, never a traceback.
@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from mmtrack.scenario import ScenarioError, load_scenario
 
@@ -72,8 +73,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return outcome.exit_code
 
 
+def _cmd_grade(args: argparse.Namespace) -> int:
+    from mmtrack.course.feedback import render
+    from mmtrack.course.grade import Limits, grade_submission
+    from mmtrack.course.submission import SUFFIXES
+
+    for path in args.submissions:
+        if not path.exists():
+            raise UserError(f"SUBMISSION: {path}: no such file or directory")
+        if path.is_file() and path.suffix not in SUFFIXES:
+            raise UserError(f"SUBMISSION: {path}: not a notebook (.ipynb) or a Python file (.py)")
+    if args.timeout <= 0:
+        raise UserError(f"--timeout: must be positive, got {args.timeout:g}")
+    if args.memory <= 0:
+        raise UserError(f"--memory: must be positive, got {args.memory}")
+    if args.student is not None and len(args.submissions) != 1:
+        raise UserError(f"--student: names the student of one SUBMISSION, got {len(args.submissions)}")
+    if args.format == "gradescope" and len(args.submissions) != 1:
+        raise UserError(f"--format: gradescope's results.json holds one student's SUBMISSION, got {len(args.submissions)}")
+    limits = Limits(args.timeout, args.memory)
+    grades = [grade_submission(path, args.student or (path.stem if path.is_file() else path.resolve().name), args.seed, limits)
+              for path in args.submissions]
+    sys.stdout.write(render(grades, args.format))
+    return 0 if all(g.passed for g in grades) else 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments are one line `mmtrack: error: <field>: <reason>`, like every user error."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UserError(message.removeprefix("argument "))
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mmtrack", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="mmtrack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("check", help="validate a scenario file and its world")
@@ -98,13 +131,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="1: solve the IK ahead in a second process (default); 0: in this process")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
+
+    from mmtrack.course.feedback import FORMATS
+
+    p = sub.add_parser("grade", help="grade exercise submissions, each in a process of its own",
+                       description="Grade submissions: notebooks (their cells tagged `exercise`), .py files, or directories "
+                                   "of them (one student each). Exit 1 when not every exercise graded passed.")
+    p.add_argument("submissions", nargs="+", type=Path, metavar="SUBMISSION")
+    p.add_argument("--seed", type=int, default=None,
+                   help="base seed of the hidden variants: each student's checks get a seed derived from it and their id "
+                        "(default: seed 0 for everyone, the notebooks' own checks)")
+    p.add_argument("--format", choices=FORMATS, default="text", help="text (default), csv, json or gradescope (results.json)")
+    p.add_argument("--timeout", type=float, default=60.0, help="wall-clock seconds per exercise of a file (default 60)")
+    p.add_argument("--memory", type=int, default=2048, help="memory limit per exercise of a file, MB (default 2048)")
+    p.add_argument("--student", default=None, help="the student's id (default: the file's stem or the directory's name)")
+    p.set_defaults(func=_cmd_grade)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except (ScenarioError, UserError) as e:
         print(f"mmtrack: error: {e}", file=sys.stderr)

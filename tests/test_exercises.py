@@ -1,14 +1,11 @@
 """The exercise checkers: a correct solution passes, the placeholder is 'not implemented yet',
 and typical mistakes fail with a message that names the mistake."""
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mmtrack import exercises as ex
-from mmtrack.exercises.grader import main
 from mmtrack.exercises.registry import EXERCISES, exercise
 from mmtrack.exercises.report import MAX_MESSAGES
 from mmtrack.exercises.until_robustness import until_reference
@@ -134,33 +131,3 @@ def test_until_reference_is_the_library():
     t = np.sort(np.concatenate([[0.0, 0.5, 1.5, 2.0], rng.uniform(0, 2, 30)]))
     r1, r2 = rng.normal(size=len(t)), rng.normal(size=len(t))
     assert until_reference(t, r1, r2, 0.5, 1.5) == pytest.approx(until_robustness(t, r1, r2, 0.5, 1.5), abs=1e-12)
-def test_command_line_grades_files_and_notebook_cells(tmp_path, capsys):
-    good = tmp_path / "good.py"
-    good.write_text("import numpy as np\n\ndef superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))\n")
-    bad = tmp_path / "bad.py"
-    bad.write_text("def superellipse(b, c, a):\n    return 0.0\n")
-    assert main([str(good)]) == 0
-    assert main([str(good), str(bad)]) == 1
-    out = capsys.readouterr().out
-    assert "good.py [03 superellipse] PASSED" in out and "bad.py [03 superellipse] NOT YET RIGHT" in out
-    nb = tmp_path / "nb.ipynb"
-    nb.write_text(
-        '{"cells": [{"cell_type": "code", "metadata": {"tags": ["exercise"]}, "source": ["'
-        + good.read_text().replace("\n", "\\n")
-        + '"]}, {"cell_type": "code", "metadata": {}, "source": ["raise SystemExit"]}]}'
-    )
-    assert main([str(nb)]) == 0
-
-
-def test_python_m_mmtrack_exercises_grades_in_a_real_process(tmp_path):
-    good = tmp_path / "good.py"
-    good.write_text("import numpy as np\n\ndef hermite_basis(s):\n"
-                    "    return [2 * s**3 - 3 * s**2 + 1, -2 * s**3 + 3 * s**2, s**3 - 2 * s**2 + s, s**3 - s**2]\n")
-    none = tmp_path / "none.py"
-    none.write_text("x = 1\n")
-    run = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "good.py", "none.py"],
-                         cwd=tmp_path, capture_output=True, text=True)
-    assert run.returncode == 1, run.stderr
-    assert "good.py [02 hermite_basis] PASSED" in run.stdout and "none.py: defines none of formation_bases" in run.stdout
-    ok = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "good.py"], cwd=tmp_path, capture_output=True, text=True)
-    assert ok.returncode == 0 and "Traceback" not in ok.stderr

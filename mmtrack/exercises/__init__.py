@@ -19,9 +19,8 @@ any other exception is reported with the input that caused it.
 Each checker lives in the module named after the student's function (e.g.
 `mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report`; `registry` lists them
 with their points. A checker computes its expected values before it calls the student, and
-withholds the library's own answer meanwhile (`answers`). Grading outside the notebook (`grader`):
-`python -m mmtrack.exercises FILE...` runs the checkers on the functions defined in .py files, or in
-the cells tagged `exercise` of notebooks.
+withholds the library's own answer meanwhile (`answers`). Grading submissions, each in a process
+of its own: `mmtrack grade` (`mmtrack.course`; `python -m mmtrack.exercises` is the same command).
 """
 from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases

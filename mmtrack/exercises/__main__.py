@@ -1,6 +1,6 @@
-"""`python -m mmtrack.exercises FILE...`: grade submissions (see `mmtrack.exercises.grader`)."""
+"""`python -m mmtrack.exercises SUBMISSION...`: the same as `mmtrack grade SUBMISSION...`."""
 import sys
 
-from mmtrack.exercises.grader import main
+from mmtrack.cli import main
 
-sys.exit(main())
+sys.exit(main(["grade", *sys.argv[1:]]))

@@ -1,0 +1,9 @@
+"""Running a course on mmtrack: grading submissions safely.
+
+- `submission`: what a submission asks to have graded (a .py file, or a notebook's cells tagged
+  `exercise`, magics converted with IPython's TransformerManager).
+- `grade`: `mmtrack grade` runs each exercise of each file in its own worker process (`worker`)
+  with a timeout and memory and CPU limits; points and partial credit; per-student seeds.
+- `feedback`: the grades as text, CSV, JSON or Gradescope's results.json
+  (`gradescope_results.schema.json`).
+"""

@@ -1,0 +1,170 @@
+"""`mmtrack grade`: grade submissions, each exercise of each file in a process of its own.
+
+The grader never imports student code. For each file it reads the graded code (`submission`), and
+for each exercise that code names it starts `python -m mmtrack.course.worker` in a scratch
+directory, with a wall-clock timeout, a memory limit (address space) and a CPU-time limit, and
+reads the worker's JSON answer. An endless loop, an `exit()`, a crash or a monkeypatch of the
+library therefore costs that exercise of that file only. A student is one SUBMISSION argument (a
+file, or a directory of files); when a student has several files, each exercise counts once, its
+best grade. Points: the registry's, times the share of the checker's checks passed.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+import resource
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mmtrack.course.submission import SubmissionError, attempted, graded_source, submission_files
+from mmtrack.exercises.registry import EXERCISES, Exercise
+from mmtrack.exercises.report import CheckResult
+
+LOG_LIMIT_BYTES = 16 * 2**20  # what a worker may print
+# One BLAS/OpenMP thread per worker: the memory limit counts address space, which each thread's
+# buffers reserve, and a single thread keeps the CPU-time limit close to the wall clock.
+WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What one worker may use."""
+
+    timeout_s: float = 60.0
+    memory_mb: int = 2048
+
+
+@dataclass(frozen=True)
+class Graded:
+    """One exercise of one file."""
+
+    exercise: Exercise
+    result: CheckResult
+    path: Path
+
+    @property
+    def points(self) -> float:
+        return round(self.exercise.points * self.result.score, 2)
+
+
+@dataclass(frozen=True)
+class StudentGrade:
+    """A student's grades: every exercise of every file, and notes on the submission as a whole."""
+
+    student: str
+    seed: int
+    graded: tuple[Graded, ...]
+    notes: tuple[str, ...]
+    seconds: float
+
+    def best(self) -> list[Graded]:
+        """Each exercise once, its best grade, in notebook order."""
+        best: dict[str, Graded] = {}
+        for g in self.graded:
+            if g.exercise.notebook not in best or g.points > best[g.exercise.notebook].points:
+                best[g.exercise.notebook] = g
+        return [best[k] for k in sorted(best)]
+
+    @property
+    def score(self) -> float:
+        return round(sum(g.points for g in self.best()), 2)
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.graded) and all(g.result.passed for g in self.best())
+
+
+def student_seed(base: int | None, student: str) -> int:
+    """The seed of a student's hidden variants: 0 (the notebooks' own draw) without a base seed,
+    else a stable hash of the base and the student's id."""
+    if base is None:
+        return 0
+    return int.from_bytes(hashlib.sha256(f"{base}:{student}".encode()).digest()[:4], "big")
+
+
+def _limit(limits: Limits) -> None:
+    """In the worker, before it starts: memory, CPU time and output size limits."""
+    memory = limits.memory_mb * 2**20
+    resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+    cpu = math.ceil(limits.timeout_s) + 1
+    resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (LOG_LIMIT_BYTES, LOG_LIMIT_BYTES))
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a print past the limit fails instead of killing the worker
+
+
+def _failed(ex: Exercise, message: str) -> CheckResult:
+    return CheckResult(ex.check.exercise, "failed", (message,))
+
+
+def _ended(ex: Exercise, returncode: int, log: str, limits: Limits) -> CheckResult:
+    """The result of a worker that ended without answering."""
+    if returncode == -signal.SIGXCPU:
+        return _failed(ex, f"timed out: your code used more than {math.ceil(limits.timeout_s)} s of CPU time")
+    how = f"signal {signal.Signals(-returncode).name}" if returncode < 0 else f"exit code {returncode}"
+    last = " | ".join(log.strip().splitlines()[-3:])
+    return _failed(ex, f"the grading process ended without a result ({how}): your code may have used more than "
+                       f"the {limits.memory_mb} MB memory limit, or ended Python itself (os._exit?)"
+                       + (f"; its last output: {last}" if last else ""))
+
+
+def run_worker(ex: Exercise, source: str, filename: str, seed: int, limits: Limits) -> tuple[CheckResult, list[str]]:
+    """Grade one exercise of one file's code in a fresh worker process: its result and notes."""
+    job = json.dumps({"source": source, "filename": filename, "exercise": ex.notebook, "seed": seed})
+    with tempfile.TemporaryDirectory(prefix="mmtrack-grade-") as scratch:
+        log_path = Path(scratch) / "output.log"
+        with open(log_path, "w") as log:
+            worker = subprocess.Popen(
+                [sys.executable, "-m", "mmtrack.course.worker"], cwd=scratch, stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, stderr=log, text=True, env={**os.environ, **WORKER_ENV},
+                start_new_session=True, preexec_fn=lambda: _limit(limits),
+            )
+            try:
+                answer = worker.communicate(job, timeout=limits.timeout_s)[0]
+            except subprocess.TimeoutExpired:
+                answer = None
+            finally:
+                with contextlib.suppress(ProcessLookupError):  # the worker, if still running, and all it started
+                    os.killpg(worker.pid, signal.SIGKILL)
+        if answer is None:
+            worker.communicate()
+            return _failed(ex, f"timed out after {limits.timeout_s:g} s: your code did not finish (an endless loop?), "
+                               "so nothing of this exercise was graded"), []
+        try:
+            reply = json.loads(answer)
+        except json.JSONDecodeError:
+            return _ended(ex, worker.returncode, log_path.read_text(errors="replace"), limits), []
+    return CheckResult.from_dict(reply["result"]), reply["notes"]
+
+
+def grade_submission(path: Path, student: str, base_seed: int | None, limits: Limits) -> StudentGrade:
+    """Grade one student's submission (a file, or a directory of files)."""
+    start = time.monotonic()
+    seed = student_seed(base_seed, student)
+    graded: list[Graded] = []
+    notes: list[str] = []
+    files = submission_files(path)
+    if not files:
+        notes.append(f"{path}: no notebook (.ipynb) or Python file (.py) to grade")
+    for file in files:
+        try:
+            source = graded_source(file)
+        except SubmissionError as e:
+            notes.append(f"{file}: {e}")
+            continue
+        exercises = attempted(source)
+        if not exercises:
+            notes.append(f"{file}: defines none of {', '.join(e.function for e in EXERCISES)}")
+        for ex in exercises:
+            result, worker_notes = run_worker(ex, source, file.name, seed, limits)
+            graded.append(Graded(ex, result, file))
+            notes += [f"{file}: {n}" for n in worker_notes]
+    return StudentGrade(student, seed, tuple(graded), tuple(dict.fromkeys(notes)), time.monotonic() - start)
+

@@ -1,0 +1,180 @@
+"""`mmtrack grade`: every submission graded in its own worker process, whatever it does; points,
+partial credit and per-student seeds; text, CSV, JSON and Gradescope's results.json."""
+import csv
+import io
+import json
+import subprocess
+import sys
+from importlib import resources
+
+import jsonschema
+import nbformat
+import pytest
+
+from mmtrack.course.grade import student_seed
+
+GOOD = "import numpy as np\n\ndef superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))\n"
+
+
+def mmtrack(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "mmtrack.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+
+def notebook(path, *cells):
+    """A notebook of code cells given as (source, tagged)."""
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(src, metadata={"tags": ["exercise"]} if tagged else {}) for src, tagged in cells]
+    nbformat.write(nb, path)
+    return path
+
+
+def by_student(report):
+    return {s["student"]: s for s in report["students"]}
+
+
+@pytest.fixture(scope="module")
+def batch(tmp_path_factory):
+    """One batch of submissions that each try to break the grader, graded in one run."""
+    d = tmp_path_factory.mktemp("submissions")
+    (d / "good.py").write_text(GOOD)
+    (d / "loop.py").write_text("def superellipse(b, c, a):\n    while True:\n        pass\n")
+    (d / "quits.py").write_text("raise SystemExit\n" + GOOD)
+    (d / "exits_later.py").write_text(GOOD + "exit()\n")
+    # a wrong answer that patches the references the checker compares with, then the same wrong
+    # answer alone: a patch leaking into the next submission would make that one pass
+    (d / "patcher.py").write_text(
+        "import mmtrack.footprint\nimport mmtrack.exercises.superellipse as s\n"
+        "mmtrack.footprint.SuperEllipse.F = lambda self, b: 0.0\ns._superellipse_reference = lambda *a: 0.0\n"
+        "def superellipse(b, c, a):\n    return 0.0\n")
+    (d / "zero.py").write_text("def superellipse(b, c, a):\n    return 0.0\n")
+    (d / "library.py").write_text("from mmtrack.hold import held_values\n\ndef held_target(t, tk, q):\n    return held_values(t, tk, q)\n")
+    (d / "greedy.py").write_text("x = bytearray(4 * 2**30)\n" + GOOD)
+    notebook(d / "magic.ipynb", ("print('not graded')\nraise SystemExit", False),
+             ("%time y = 2\n!pip install numpy\n%load_ext autoreload\n" + GOOD, True))
+    notebook(d / "helper.ipynb", ("import numpy as np", False), ("def superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))", True))
+    notebook(d / "untagged.ipynb", (GOOD, False))
+    run = mmtrack("grade", *sorted(p.name for p in d.iterdir()), "--format", "json", "--timeout", "20", "--memory", "1024", cwd=d)
+    return run, by_student(json.loads(run.stdout))
+
+
+def messages(student):
+    return " | ".join(m for e in student["exercises"] for m in e["messages"])
+
+
+def test_each_submission_is_graded_on_its_own(batch):
+    run, students = batch
+    assert run.returncode == 1 and "Traceback" not in run.stderr, run.stderr
+    assert students["good"]["score"] == 10 and students["good"]["exercises"][0]["status"] == "passed"
+    assert students["zero"]["score"] < 10 and students["zero"]["exercises"][0]["status"] == "failed"
+
+
+def test_an_endless_loop_times_out(batch):
+    loop = batch[1]["loop"]
+    assert loop["score"] == 0 and "timed out after 20 s" in messages(loop)
+
+
+def test_exit_and_systemexit_are_caught(batch):
+    students = batch[1]
+    assert students["quits"]["score"] == 0 and "stopped before it defined `superellipse`: SystemExit" in messages(students["quits"])
+    later = students["exits_later"]
+    assert later["score"] == 10 and any("SystemExit" in n and "line 5" in n for n in later["notes"]), later
+
+
+def test_a_monkeypatch_of_the_library_neither_passes_nor_leaks(batch):
+    students = batch[1]
+    for name in ("patcher", "zero"):
+        assert students[name]["exercises"][0]["passed_checks"] == 1, students[name]  # F = 0 only at the centre
+        assert "at distance a_x from the centre (the obstacle's edge) should be 1" in messages(students[name])
+
+
+def test_the_library_answer_is_withheld(batch):
+    library = batch[1]["library"]
+    assert library["score"] == 0 and "`mmtrack.hold.held_values`, the library's own answer" in messages(library)
+
+
+def test_the_memory_limit_is_reported(batch):
+    greedy = batch[1]["greedy"]
+    assert greedy["score"] == 0 and "MemoryError" in messages(greedy)
+
+
+def test_magics_run_or_are_skipped_with_a_note(batch):
+    magic = batch[1]["magic"]
+    assert magic["score"] == 10, magic
+    notes = " | ".join(magic["notes"])
+    assert "`!pip install numpy` was not run" in notes and "`%load_ext autoreload` was not run" in notes
+
+
+def test_a_helper_from_an_untagged_cell_is_explained(batch):
+    helper = batch[1]["helper"]
+    assert helper["score"] == 0
+    assert "graded on its own: define or import `np` inside it" in messages(helper)
+
+
+def test_a_notebook_without_a_tagged_cell_is_explained(batch):
+    untagged = batch[1]["untagged"]
+    assert untagged["exercises"] == [] and "no cell tagged `exercise`" in untagged["notes"][0]
+
+
+def test_text_format_and_python_m_mmtrack_exercises(tmp_path):
+    (tmp_path / "ada.py").write_text(GOOD)
+    (tmp_path / "bob.py").write_text("def superellipse(b, c, a):\n    raise NotImplementedError\n")
+    run = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "ada.py", "bob.py"], cwd=tmp_path, capture_output=True, text=True)
+    assert run.returncode == 1, run.stderr
+    assert "ada: 10/10 points (seed 0)" in run.stdout and "ada.py [03 superellipse] 10/10 points: PASSED" in run.stdout
+    assert "bob.py [03 superellipse] 0/10 points: NOT IMPLEMENTED YET" in run.stdout
+    assert run.stdout.rstrip().endswith("define or import everything your function needs inside the tagged cell.")
+    assert mmtrack("grade", "ada.py", cwd=tmp_path).returncode == 0
+
+
+def test_csv_has_one_row_per_student_with_partial_credit(tmp_path):
+    (tmp_path / "ada.py").write_text(GOOD)
+    (tmp_path / "bob.py").write_text(  # wrong at the centre only: 24 of the 25 checks
+        GOOD + "\n_right = superellipse\n\ndef superellipse(b, c, a):\n    return 1.0 if np.allclose(b, c) else _right(b, c, a)\n")
+    run = mmtrack("grade", "ada.py", "bob.py", "--format", "csv", cwd=tmp_path)
+    rows = list(csv.DictReader(io.StringIO(run.stdout)))
+    assert [r["student"] for r in rows] == ["ada", "bob"]
+    assert rows[0]["03 superellipse"] == "10" and rows[1]["03 superellipse"] == "9.6"
+    assert rows[1]["total"] == "9.6" and rows[1]["max"] == "10"
+
+
+def test_gradescope_results_follow_the_schema_and_seed_per_student(tmp_path):
+    schema = json.loads((resources.files("mmtrack.course") / "gradescope_results.schema.json").read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    sub = tmp_path / "submission"
+    sub.mkdir()
+    notebook(sub / "03_footprint_planner.ipynb", (GOOD, True))
+    results = []
+    for student in ("1234", "5678"):
+        run = mmtrack("grade", "submission", "--format", "gradescope", "--student", student, "--seed", "7", cwd=tmp_path)
+        assert run.returncode == 0, run.stderr
+        results.append(json.loads(run.stdout))
+        jsonschema.validate(results[-1], schema)
+    first, other = results
+    assert first["score"] == 10 and first["tests"][0]["max_score"] == 10 and first["tests"][0]["status"] == "passed"
+    assert first["tests"][0]["name"] == "03 superellipse: super-ellipse F_l(b)"
+    assert f"Seed of your checks: {student_seed(7, '1234')}." in first["output"] and "graded, on their own" in first["output"]
+    assert f"Seed of your checks: {student_seed(7, '5678')}." in other["output"]
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"tests": [{"name": "no score anywhere"}]}, schema)
+
+
+def test_seeds_are_stable_and_differ_per_student():
+    assert student_seed(None, "ada") == student_seed(None, "bob") == 0
+    assert student_seed(7, "ada") == student_seed(7, "ada") != student_seed(7, "bob")
+    assert student_seed(7, "ada") != student_seed(8, "ada")
+
+
+@pytest.mark.parametrize("args, field", [
+    (["missing.ipynb"], "SUBMISSION: missing.ipynb: no such file or directory"),
+    (["notes.txt"], "SUBMISSION: notes.txt: not a notebook"),
+    (["ada.py", "--format", "xml"], "--format: invalid choice: 'xml'"),
+    (["ada.py", "--timeout", "0"], "--timeout: must be positive"),
+    (["ada.py", "ada.py", "--format", "gradescope"], "--format: gradescope's results.json holds one student's SUBMISSION, got 2"),
+    (["ada.py", "ada.py", "--student", "x"], "--student: names the student of one SUBMISSION, got 2"),
+])
+def test_bad_input_is_one_line(tmp_path, args, field):
+    (tmp_path / "ada.py").write_text(GOOD)
+    (tmp_path / "notes.txt").write_text("")
+    run = mmtrack("grade", *args, cwd=tmp_path)
+    assert run.returncode == 2 and run.stdout == ""
+    assert run.stderr.startswith(f"mmtrack: error: {field}") and run.stderr.count("\n") == 1, run.stderr
