@@ -1,4 +1,5 @@
-"""Command line: `mmtrack check|plan|run SCENARIO ...` and `mmtrack grade SUBMISSION...`.
+"""Command line: `mmtrack check|plan|run SCENARIO ...`, `mmtrack grade SUBMISSION...` and
+`mmtrack course build --out DIR`.
 
 Exit codes: 0 success; 1 the run completed but failed the task (`run`), or not every exercise
 graded passed (`grade`); 2 user error; 130 interrupted (Ctrl-C; what was logged is kept).
@@ -98,6 +99,17 @@ def _cmd_grade(args: argparse.Namespace) -> int:
     return 0 if all(g.passed for g in grades) else 1
 
 
+def _cmd_course_build(args: argparse.Namespace) -> int:
+    from mmtrack.course.build import CourseError, build_course
+
+    try:
+        build_course(args.source, args.out, args.seed, args.force)
+    except (CourseError, FileExistsError) as e:
+        raise UserError(str(e)) from None
+    print(f"{args.out}: student/ (hand out), instructor/ (solutions, notes), autograder.zip (Gradescope)")
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """Bad arguments are one line `mmtrack: error: <field>: <reason>`, like every user error."""
 
@@ -146,6 +158,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--memory", type=int, default=2048, help="memory limit per exercise of a file, MB (default 2048)")
     p.add_argument("--student", default=None, help="the student's id (default: the file's stem or the directory's name)")
     p.set_defaults(func=_cmd_grade)
+
+    course = sub.add_parser("course", help="build a course's hand-outs").add_subparsers(dest="course_command", required=True)
+    p = course.add_parser("build", help="student notebooks, the instructor's solutions and notes, a Gradescope autograder")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--source", type=Path, default=Path("."), help="the course repository (default: the current directory)")
+    p.add_argument("--seed", type=int, default=None, help="base seed of the per-student hidden variants on Gradescope")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.set_defaults(func=_cmd_course_build)
     return parser
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mmtrack import exercises as ex
+from mmtrack.course.build import solution_path
 from mmtrack.exercises.registry import EXERCISES, exercise
 from mmtrack.exercises.report import MAX_MESSAGES
 from mmtrack.exercises.until_robustness import until_reference
@@ -24,7 +25,7 @@ def solution(notebook):
     """The function that course/solutions/NN_<function>.py defines."""
     ex = exercise(notebook)
     namespace = {}
-    exec((ROOT / "course" / "solutions" / f"{ex.notebook}_{ex.function}.py").read_text(), namespace)
+    exec(solution_path(ROOT, ex).read_text(), namespace)
     return namespace[ex.function]
 
 
@@ -131,3 +132,26 @@ def test_until_reference_is_the_library():
     t = np.sort(np.concatenate([[0.0, 0.5, 1.5, 2.0], rng.uniform(0, 2, 30)]))
     r1, r2 = rng.normal(size=len(t)), rng.normal(size=len(t))
     assert until_reference(t, r1, r2, 0.5, 1.5) == pytest.approx(until_robustness(t, r1, r2, 0.5, 1.5), abs=1e-12)
+
+
+def test_partial_credit_is_the_share_of_checks_passed():
+    wrong_at_centre = lambda b, c, a: 1.0 if np.allclose(b, c) else superellipse(b, c, a)  # noqa: E731
+    result = ex.check_superellipse(wrong_at_centre)
+    assert result.status == "failed" and (result.passed_checks, result.checks) == (24, 25)
+    assert result.score == pytest.approx(0.96) and "(24 of 25 checks pass)" in str(result)
+    assert ex.check_superellipse(superellipse).score == 1.0 and ex.check_superellipse(placeholder).score == 0.0
+
+
+def test_the_library_answer_is_withheld_and_restored():
+    import mmtrack.collision
+    import mmtrack.hold
+
+    held_values, potential_call = mmtrack.hold.held_values, mmtrack.collision.Potential.__call__
+    namespace = {}  # a notebook that imported the answer in an earlier cell
+    exec("from mmtrack.hold import held_values\ndef held_target(t, tk, q):\n    return held_values(t, tk, q)\n", namespace)
+    result = ex.check_zero_order_hold(namespace["held_target"])
+    assert result.passed_checks == 0 and "`mmtrack.hold.held_values`, the library's own answer" in result.messages[0]
+    result = ex.check_collision_potential(lambda d, alpha, d_safe, k: mmtrack.collision.Potential(alpha, d_safe, k)(d))
+    assert result.status == "failed" and "`mmtrack.collision.Potential`, the library's own answer" in result.messages[0]
+    assert mmtrack.hold.held_values is held_values and namespace["held_values"] is held_values
+    assert mmtrack.collision.Potential.__call__ is potential_call

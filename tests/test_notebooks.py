@@ -8,9 +8,11 @@ from pathlib import Path
 
 import pytest
 
+from mmtrack.course.build import solution_path, strip_solution
 from mmtrack.exercises import EXERCISE_TAG, EXERCISES
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 FIRST_CODE = (
     "from mmtrack.notebook import short_mode, scenario_path\n"
     "SHORT = short_mode()  # MMTRACK_SHORT=1 (tests): data/quick.yaml and short runs"
@@ -71,8 +73,9 @@ def test_checks_its_own_numbers(nb):
 
 @pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.name)
 def test_ends_with_its_exercise(nb):
-    """Last three cells: '## Exercise' markdown, the student's cell (tag `exercise`, self-contained)
-    defining the function as a placeholder (no solution shipped), and the checker's call."""
+    """Last three cells: '## Exercise' markdown (saying that the cell is graded on its own), the
+    student's cell (tag `exercise`, self-contained) defining the function as a placeholder: the
+    instructor's solution in course/solutions with its answer stripped, and the checker's call."""
     exercise = next((e for e in EXERCISES if e.notebook == nb.name[:2]), None)
     if exercise is None:
         pytest.skip(f"no exercise is registered for stage {nb.name[:2]} in mmtrack.exercises")
@@ -81,8 +84,12 @@ def test_ends_with_its_exercise(nb):
     assert tagged, f"{nb.name} lost its exercise: append the {exercise.function} cells (see docs/instructors.md)"
     text, student, call = cs[-3:]
     assert text["cell_type"] == "markdown" and "".join(text["source"]).startswith("## Exercise")
+    assert "graded on its own" in "".join(text["source"])
     assert tagged == [student], "exactly one cell tagged 'exercise', the second last"
     src = "".join(student["source"])
+    assert src == strip_solution(solution_path(ROOT, exercise).read_text()).rstrip("\n"), (
+        f"the exercise cell is {solution_path(ROOT, exercise).name} with its answer stripped"
+    )
     (fn,) = [n for n in ast.parse(src).body if isinstance(n, ast.FunctionDef) and n.name == exercise.function]
     body = fn.body[1:] if isinstance(fn.body[0], ast.Expr) and isinstance(fn.body[0].value, ast.Constant) else fn.body
     assert len(body) == 1 and isinstance(body[0], ast.Raise) and "NotImplementedError" in ast.unparse(body[0]), (

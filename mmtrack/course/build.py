@@ -1,0 +1,115 @@
+"""`mmtrack course build --out DIR`: a course's hand-outs, built from this repository.
+
+The instructor's solutions live outside the student notebooks and the installed package, in
+`course/solutions/NN_<function>.py`: each is the code of notebook NN's exercise cell with the
+answer between nbgrader's markers `### BEGIN SOLUTION` and `### END SOLUTION`. The build writes
+
+    DIR/student/NN_*.ipynb          the notebooks to hand out: outputs cleared, each exercise cell
+                                    its solution with the answer replaced by `raise NotImplementedError`
+    DIR/instructor/notebooks/       the same notebooks with the solutions in their exercise cells
+    DIR/instructor/solutions/       the solution files
+    DIR/instructor/instructors.md   the instructor's notes (docs/instructors.md)
+    DIR/autograder/, autograder.zip Gradescope's bundle: setup.sh, run_autograder, mmtrack's source
+                                    (and `seed`, the base of the per-student seeds, if given)
+"""
+from __future__ import annotations
+
+import shutil
+from importlib import resources
+from pathlib import Path
+
+import nbformat
+from nbconvert.preprocessors import ClearOutputPreprocessor
+
+from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
+
+BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
+PLACEHOLDER = 'raise NotImplementedError("your code here")'
+SOURCE_FILES = ("pyproject.toml", "README.md", "mmtrack", "data")  # what `pip install` of mmtrack needs
+
+
+class CourseError(ValueError):
+    """The course repository cannot be built as it is (message: `<field>: <reason>`)."""
+
+
+def strip_solution(code: str) -> str:
+    """The student's version of a solution: each marked answer becomes `raise NotImplementedError`."""
+    out: list[str] = []
+    indent = None  # the BEGIN marker's, inside an answer
+    for line in code.splitlines(keepends=True):
+        marker = line.strip()
+        if marker == BEGIN and indent is None:
+            indent = line[: len(line) - len(line.lstrip())]
+            out.append(indent + PLACEHOLDER + "\n")
+        elif marker == END and indent is not None:
+            indent = None
+        elif marker in (BEGIN, END):
+            raise CourseError(f"solution: {marker!r} out of place (the markers come in BEGIN, END pairs)")
+        elif indent is None:
+            out.append(line)
+    if indent is not None:
+        raise CourseError(f"solution: {BEGIN!r} without {END!r}")
+    return "".join(out)
+
+
+def solution_path(source: Path, ex: Exercise) -> Path:
+    return Path(source) / "course" / "solutions" / f"{ex.notebook}_{ex.function}.py"
+
+
+def _notebook(path: Path, exercise_code: str | None) -> nbformat.NotebookNode:
+    """The notebook at `path`, outputs cleared, its exercise cell's code replaced."""
+    notebook = nbformat.read(path, as_version=4)
+    ClearOutputPreprocessor().preprocess(notebook, {})
+    if exercise_code is not None:
+        cells = [c for c in notebook.cells if EXERCISE_TAG in c.metadata.get("tags", [])]
+        if len(cells) != 1:
+            raise CourseError(f"--source: {path} has {len(cells)} cells tagged `{EXERCISE_TAG}`, not one")
+        cells[0].source = exercise_code.rstrip("\n")
+    return notebook
+
+
+def build_course(source: Path, out: Path, seed: int | None = None, force: bool = False) -> None:
+    """Write the student notebooks, the instructor's notebooks, solutions and notes, and the
+    Gradescope bundle into `out` (see the module docstring)."""
+    from mmtrack.plan import atomic_output_dir
+
+    source = Path(source)
+    notebooks = sorted((source / "notebooks").glob("*.ipynb"))
+    if not notebooks:
+        raise CourseError(f"--source: no notebooks/*.ipynb in {source}")
+    for name in (*SOURCE_FILES, "docs/instructors.md"):
+        if not (source / name).exists():
+            raise CourseError(f"--source: {source / name}: missing")
+    by_notebook = {ex.notebook: ex for ex in EXERCISES}
+    solutions = {}
+    for path in notebooks:
+        ex = by_notebook.get(path.name[:2])
+        if ex is not None:
+            if not solution_path(source, ex).is_file():
+                raise CourseError(f"--source: {solution_path(source, ex)}: missing (the solution of {path.name})")
+            solutions[path] = solution_path(source, ex)
+    with atomic_output_dir(out, force) as tmp:
+        for d in ("student", "instructor/notebooks", "instructor/solutions"):
+            (tmp / d).mkdir(parents=True)
+        for path in notebooks:
+            code = solutions[path].read_text() if path in solutions else None
+            nbformat.write(_notebook(path, None if code is None else strip_solution(code)), tmp / "student" / path.name)
+            nbformat.write(_notebook(path, code), tmp / "instructor" / "notebooks" / path.name)
+        for path in solutions.values():
+            shutil.copy2(path, tmp / "instructor" / "solutions" / path.name)
+        shutil.copy2(source / "docs" / "instructors.md", tmp / "instructor" / "instructors.md")
+        bundle = tmp / "autograder"
+        bundle.mkdir()
+        for name in ("setup.sh", "run_autograder"):
+            (bundle / name).write_bytes((resources.files("mmtrack.course") / "autograder" / name).read_bytes())
+            (bundle / name).chmod(0o755)
+        for name in SOURCE_FILES:
+            src, dst = source / name, bundle / "mmtrack" / name
+            if src.is_dir():
+                shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info"))
+            else:
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, dst)
+        if seed is not None:
+            (bundle / "seed").write_text(f"{seed}\n")
+        shutil.make_archive(str(tmp / "autograder"), "zip", root_dir=bundle)

@@ -1,0 +1,127 @@
+"""`mmtrack course build`: student notebooks without solutions that run and grade as "not
+implemented", instructor notebooks whose solutions pass every exercise, a Gradescope bundle whose
+run_autograder writes a valid results.json."""
+import json
+import os
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+import nbformat
+import pytest
+
+from mmtrack.course.build import BEGIN, END, CourseError, strip_solution
+from mmtrack.course.grade import student_seed
+from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES
+
+ROOT = Path(__file__).resolve().parent.parent
+TOTAL = sum(e.points for e in EXERCISES)
+
+
+def mmtrack(*args, cwd=ROOT, env=None):
+    return subprocess.run([sys.executable, "-m", "mmtrack.cli", *args], cwd=cwd, capture_output=True, text=True, env=env)
+
+
+@pytest.fixture(scope="module")
+def course(tmp_path_factory):
+    out = tmp_path_factory.mktemp("build") / "course"
+    run = mmtrack("course", "build", "--out", str(out), "--seed", "11")
+    assert run.returncode == 0, run.stderr
+    return out
+
+
+def tagged(path):
+    (cell,) = [c for c in nbformat.read(path, as_version=4).cells if EXERCISE_TAG in c.metadata.get("tags", [])]
+    return cell.source
+
+
+def test_layout(course):
+    names = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
+    assert sorted(p.name for p in (course / "student").iterdir()) == names
+    assert sorted(p.name for p in (course / "instructor" / "notebooks").iterdir()) == names
+    assert (course / "instructor" / "instructors.md").read_text() == (ROOT / "docs" / "instructors.md").read_text()
+    assert len(list((course / "instructor" / "solutions").glob("*.py"))) == len(EXERCISES)
+    bundle = course / "autograder"
+    assert os.access(bundle / "setup.sh", os.X_OK) and os.access(bundle / "run_autograder", os.X_OK)
+    assert (bundle / "seed").read_text() == "11\n" and (bundle / "mmtrack" / "pyproject.toml").is_file()
+    for script in ("setup.sh", "run_autograder"):
+        assert subprocess.run(["bash", "-n", bundle / script]).returncode == 0
+    assert "pip install /autograder/source/mmtrack" in (bundle / "setup.sh").read_text()
+    assert "mmtrack.panda --prepare" in (bundle / "setup.sh").read_text()
+
+
+def answer_lines(code):
+    """The lines of a solution's answers (between the markers)."""
+    inside, lines = False, []
+    for line in code.splitlines():
+        if line.strip() in (BEGIN, END):
+            inside = line.strip() == BEGIN
+        elif inside and line.strip():
+            lines.append(line.strip())
+    return lines
+
+
+def test_no_solution_reaches_the_students(course):
+    solutions = sorted((ROOT / "course" / "solutions").glob("*.py"))
+    answers = [line for path in solutions for line in answer_lines(path.read_text())]
+    assert len(answers) >= len(EXERCISES)
+    for path in (course / "student").iterdir():
+        nb = nbformat.read(path, as_version=4)
+        assert all(c.get("outputs", []) == [] for c in nb.cells)
+        assert tagged(path) == tagged(ROOT / "notebooks" / path.name)  # the placeholder, as committed
+        assert not any(line in path.read_text() for line in answers), path
+    bundle = course / "autograder"
+    assert not (bundle / "mmtrack" / "course").exists()
+    assert not any(p.name == s.name for p in bundle.rglob("*.py") for s in solutions)
+    assert tagged(course / "instructor" / "notebooks" / "03_footprint_planner.ipynb") == (
+        (ROOT / "course" / "solutions" / "03_superellipse.py").read_text().rstrip("\n"))
+
+
+def test_student_notebooks_grade_as_not_implemented(course):
+    run = mmtrack("grade", str(course / "student"), "--format", "json")
+    assert run.returncode == 1, run.stderr
+    (student,) = json.loads(run.stdout)["students"]
+    assert student["score"] == 0 and len(student["exercises"]) == len(EXERCISES)
+    assert {e["status"] for e in student["exercises"]} == {"not implemented"}
+
+
+def test_run_autograder_grades_the_solutions(course, tmp_path):
+    """The bundle's run_autograder, in Gradescope's layout under AUTOGRADER, on the instructor's notebooks."""
+    root = tmp_path / "autograder"
+    (root / "results").mkdir(parents=True)
+    (root / "source").symlink_to(course / "autograder")
+    (root / "venv").symlink_to(Path(sys.executable).parent.parent)
+    (root / "submission").symlink_to(course / "instructor" / "notebooks")
+    (root / "submission_metadata.json").write_text(json.dumps({"users": [{"id": 4242, "name": "Ada", "email": "a@b"}]}))
+    run = subprocess.run(["bash", str(course / "autograder" / "run_autograder")], capture_output=True, text=True,
+                         env={**os.environ, "AUTOGRADER": str(root)})
+    assert run.returncode == 0, run.stderr
+    results = json.loads((root / "results" / "results.json").read_text())
+    schema = json.loads((resources.files("mmtrack.course") / "gradescope_results.schema.json").read_text())
+    jsonschema.validate(results, schema)
+    assert results["score"] == TOTAL and [t["status"] for t in results["tests"]] == ["passed"] * len(EXERCISES)
+    assert f"Seed of your checks: {student_seed(11, '4242')}." in results["output"]
+
+
+def test_an_existing_output_needs_force(course):
+    run = mmtrack("course", "build", "--out", str(course))
+    assert run.returncode == 2 and run.stderr.startswith("mmtrack: error: --out: ") and "--force" in run.stderr
+
+
+def test_strip_solution_keeps_the_indentation_and_checks_the_markers():
+    code = "def f(x):\n    \"\"\"Doc.\"\"\"\n    ### BEGIN SOLUTION\n    return x\n    ### END SOLUTION\n"
+    assert strip_solution(code) == "def f(x):\n    \"\"\"Doc.\"\"\"\n    raise NotImplementedError(\"your code here\")\n"
+    for broken in ("### BEGIN SOLUTION\nx = 1\n", "x = 1\n### END SOLUTION\n", "### BEGIN SOLUTION\n### BEGIN SOLUTION\n"):
+        with pytest.raises(CourseError):
+            strip_solution(broken)
+
+
+@pytest.mark.slow
+def test_student_notebooks_run_under_nbval(course):
+    """The hand-outs as students run them: every cell, in short mode, with the exercises unsolved."""
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "--nbval-lax", "--nbval-current-env", "-p", "no:randomly",
+                          "-p", "no:cacheprovider", str(course / "student")],
+                         cwd=course, capture_output=True, text=True, env={**os.environ, "MMTRACK_SHORT": "1"})
+    assert run.returncode == 0, run.stdout[-3000:]
