@@ -8,14 +8,22 @@ from pathlib import Path
 DATA_PACKAGE = "mmtrack.data"  # the repository's data/ folder, installed with mmtrack (see pyproject.toml)
 
 
-def short_mode() -> bool:
-    """True when MMTRACK_SHORT=1 (tests): notebooks use data/quick.yaml and short runs."""
-    return os.environ.get("MMTRACK_SHORT", "0") == "1"
+def short_mode(short: bool | None = None, announce: bool = True) -> bool:
+    """The one short/full switch of the notebooks and `scenario_path`: short mode uses
+    data/quick.yaml and short runs. `short` None keeps the mode as set (MMTRACK_SHORT=1 in the
+    environment, as the tests do); True or False sets it for this process. Prints the mode."""
+    if short is not None:
+        os.environ["MMTRACK_SHORT"] = "1" if short else "0"
+    on = os.environ.get("MMTRACK_SHORT", "0") == "1"
+    if announce:
+        print("short mode: data/quick.yaml and short runs" if on else
+              "full mode: the paper's world (data/paper.yaml) and full runs; short_mode(True) for a quick pass")
+    return on
 
 
 def scenario_path(name: str | None = None) -> Path:
     """Path of a shipped scenario (data/NAME.yaml, found through the installed package, so it works
     from an installed mmtrack too): `name`, or quick.yaml in short mode and paper.yaml otherwise."""
     if name is None:
-        name = "quick" if short_mode() else "paper"
+        name = "quick" if short_mode(announce=False) else "paper"
     return Path(resources.files(DATA_PACKAGE) / f"{name}.yaml")

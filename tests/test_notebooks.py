@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 FIRST_CODE = (
     "from mmtrack.notebook import short_mode, scenario_path\n"
-    "SHORT = short_mode()  # MMTRACK_SHORT=1 (tests): data/quick.yaml and short runs"
+    "SHORT = short_mode()  # short_mode(True) switches this notebook and scenario_path to quick runs"
 )
 # Modules a notebook may import besides mmtrack: data, plotting, widgets and Drake's viewers/types.
 ALLOWED = {

@@ -223,3 +223,14 @@ def test_check_cli_real_process():
     assert "grasps reached" in out.stdout and out.stdout.strip().endswith("OK")
     missing = subprocess.run([sys.executable, "-m", "mmtrack.cli", "check", "/nonexistent.yaml"], capture_output=True, text=True)
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
+
+
+def test_one_short_switch_for_the_notebooks_and_scenario_path(monkeypatch, capsys):
+    from mmtrack.notebook import short_mode
+
+    monkeypatch.setenv("MMTRACK_SHORT", "0")
+    assert short_mode(True) is True and scenario_path().name == "quick.yaml"
+    assert capsys.readouterr().out.startswith("short mode")
+    assert short_mode() is True  # the setting holds for later cells
+    assert short_mode(False) is False and scenario_path().name == "paper.yaml"
+    assert capsys.readouterr().out.count("full mode") == 1
