@@ -446,19 +446,23 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     return scenario
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario YAML file."""
+def read_yaml(path: str | Path, what: str = "scenario") -> Any:
+    """The parsed YAML of a file; ScenarioError `(file)` or `(yaml)` if it is missing or malformed."""
     path = Path(path)
     if not path.is_file():
-        raise ScenarioError("(file)", f"no scenario file at {path}")
+        raise ScenarioError("(file)", f"no {what} file at {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise ScenarioError("(yaml)", f"malformed YAML at {where}: {problem}") from None
-    return scenario_from_dict(data, source=str(path))
+        raise ScenarioError("(yaml)", f"malformed YAML at {where} of {path}: {problem}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    return scenario_from_dict(read_yaml(path), source=str(path))
 
 
 def check_world(s: Scenario) -> None:
