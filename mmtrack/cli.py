@@ -1,7 +1,8 @@
-"""Command line: `mmtrack check|plan|run SCENARIO ...`.
+"""Command line: `mmtrack check|plan|run|sweep SCENARIO ...`.
 
-Exit codes: 0 success; 1 the run completed but failed the task (`run`); 2 user error;
-130 interrupted (Ctrl-C; what was logged is kept).
+Exit codes: 0 success; 1 the run completed but failed the task (`run`), or a cell of a sweep
+errored or timed out (`sweep`); 2 user error; 130 interrupted (Ctrl-C; what was logged, or the
+sweep's finished cells, is kept).
 
 User errors (bad scenario, bad arguments, refusing to overwrite) print one line
 `mmtrack: error: <field>: <reason>` and exit 2, never a traceback.
@@ -72,6 +73,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return outcome.exit_code
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from mmtrack.run import EXIT_INTERRUPTED
+    from mmtrack.sweep import FINISHED, STATUSES, run_sweep
+
+    try:
+        table = run_sweep(args.scenario, args.grid, args.out, workers=args.workers, scheduler=args.scheduler,
+                          progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"mmtrack: interrupted: the finished cells are in {args.out / 'results.csv'}; "
+              "rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    counts = table["status"].value_counts()
+    print(f"{args.out}: {len(table)} cells, " + ", ".join(f"{counts.get(s, 0)} {s}" for s in STATUSES)
+          + "; results.parquet, results.csv, figures/")
+    return 0 if table["status"].isin(FINISHED).all() else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mmtrack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -98,6 +116,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="1: solve the IK ahead in a second process (default); 0: in this process")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("sweep", help="run the scenario over a grid of parameter values (Dask), into one table")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--grid", type=Path, required=True, help="grid file: product and/or cells of scenario paths")
+    p.add_argument("--out", type=Path, required=True, help="sweep folder (a rerun resumes it)")
+    p.add_argument("--workers", type=int, default=None, help="local Dask workers, one cell each (default 1)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://HOST:8786) whose workers run the cells")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 
