@@ -356,7 +356,7 @@ def _status(code: int, timed_out: bool, has_summary: bool, tail: list[str], time
     if timed_out:
         return "timeout", f"timed out after {timeout_s:g} s"
     if has_summary and code in (0, 1):
-        return FINISHED[code], None
+        return "ok" if code == 0 else "failed", None
     last = next((line.strip() for line in reversed(tail) if line.strip()), "")
     if code == 2:
         return "error", last.removeprefix("mmtrack: error: ")
@@ -380,34 +380,45 @@ def run_sweep(scenario: str | Path, grid: str | Path | Mapping, out_dir: str | P
         raise ScenarioError("--workers", f"must be at least 1, got {workers}")
     out = Path(out_dir).resolve()  # absolute: a cluster's workers see the same paths (shared filesystem)
     spec = load_grid(grid, scenario)
-    _claim(out, spec)
+    manifest = _manifest(out, spec)
     rows = {c.name: row for c in spec.cells if (row := _finished_row(out, c)) is not None}
     todo = [c for c in spec.cells if c.name not in rows]
-    bar = CellProgress(len(spec.cells), len(rows), enabled=progress)
-    try:
-        if todo:
-            with dask_client(workers, scheduler) as client:
-                from distributed import as_completed
+    with dask_client(workers, scheduler) if todo else contextlib.nullcontext() as client:
+        out.mkdir(parents=True, exist_ok=True)
+        _write_atomic(out / "sweep.json", lambda p: p.write_text(json.dumps(manifest, indent=2) + "\n"))
+        bar = CellProgress(len(spec.cells), len(rows), enabled=progress)
 
-                futures = {client.submit(run_cell, c, out / "cells" / c.name, spec.run, spec.timeout_s,
-                                         key=f"mmtrack-cell-{c.name}", pure=False, priority=-i): c
-                           for i, c in enumerate(todo)}
-                try:
-                    for future in as_completed(futures, loop=client.loop):
-                        cell = futures[future]
-                        rows[cell.name] = _row(out, cell, _record(future, cell))
-                        write_table(out, results_table(spec, rows))
-                        bar.update(rows[cell.name]["status"])
-                except BaseException:  # Ctrl-C or a lost scheduler: no cell may outlive the sweep
-                    client.cancel(list(futures))  # first, so that no queued cell starts
-                    client.run(stop_cells)
-                    raise
-    finally:
-        bar.close()
-        table = results_table(spec, rows)
-        write_table(out, table)
-        write_figures(table, spec.paths, out / "figures")
+        def done(cell: Cell, record: dict) -> None:
+            rows[cell.name] = _row(out, cell, record)
+            write_table(out, results_table(spec, rows))
+            bar.update(record["status"])
+
+        try:
+            if todo:
+                _run_cells(client, out, spec, todo, done)
+        finally:
+            bar.close()
+            table = results_table(spec, rows)
+            write_table(out, table)
+            write_figures(table, spec.paths, out / "figures")
     return table
+
+
+def _run_cells(client: Any, out: Path, spec: Grid, todo: list[Cell], done: Callable[[Cell, dict], None]) -> None:
+    """Submit the cells to Dask in the grid's order and call `done(cell, record)` as each ends. On any
+    exception (Ctrl-C, a lost scheduler) the queued cells are cancelled and the running ones killed."""
+    from distributed import as_completed
+
+    futures = {client.submit(run_cell, c, out / "cells" / c.name, spec.run, spec.timeout_s,
+                             key=f"mmtrack-cell-{c.name}", pure=False, priority=-i): c for i, c in enumerate(todo)}
+    try:
+        for future in as_completed(futures, loop=client.loop):
+            done(futures[future], _record(future))
+    except BaseException:  # no cell may outlive the sweep
+        client.cancel(list(futures))  # first, so that no queued cell starts
+        with contextlib.suppress(Exception):  # best effort (the scheduler may be gone): the first error stands
+            client.run(stop_cells)
+        raise
 
 
 @contextlib.contextmanager
@@ -446,8 +457,9 @@ def _interrupt_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _claim(out: Path, spec: Grid) -> None:
-    """Make `out` this sweep's folder: new, or a sweep of the same scenario and run options."""
+def _manifest(out: Path, spec: Grid) -> dict:
+    """sweep.json's content (the base scenario and the run options), once `out` is checked to be new,
+    or a sweep of the same ones (ScenarioError otherwise)."""
     manifest = json.loads(json.dumps({"scenario": spec.base, "run": asdict(spec.run)}))
     file = out / "sweep.json"
     if file.is_file():
@@ -456,14 +468,12 @@ def _claim(out: Path, spec: Grid) -> None:
             if old.get(key) != manifest[key]:
                 raise ScenarioError("--out", f"{out} holds a sweep of {what}; "
                                     "resume with the same ones or choose another --out")
-        return
-    if out.exists() and any(out.iterdir()):
+    elif out.exists() and any(out.iterdir()):
         raise ScenarioError("--out", f"{out} exists and is not a sweep folder (no sweep.json)")
-    out.mkdir(parents=True, exist_ok=True)
-    _write_atomic(file, lambda p: p.write_text(json.dumps(manifest, indent=2) + "\n"))
+    return manifest
 
 
-def _record(future: Any, cell: Cell) -> dict:
+def _record(future: Any) -> dict:
     try:
         return future.result()
     except Exception as e:  # Dask gave up on the task (its worker died): record it, run the others
@@ -577,8 +587,8 @@ def fig_robustness(table: pd.DataFrame, path: str) -> plt.Figure:
         if len(r):
             ax.plot([i - 0.25, i + 0.25], [r.mean()] * 2, color="k")
     if not any(len(r) for r in rho):
-        ax.text(0.5, 0.5, "no executed robustness\n(runs shorter than the task's horizon, or none finished)",
-                ha="center", va="center", transform=ax.transAxes)
+        ax.text(0.5, 0.75, "no executed robustness\n(runs shorter than the task's horizon?)", ha="center",
+                va="center", transform=ax.transAxes)
     ax.axhline(0.0, color="tab:red", lw=0.8, ls="--")
     ax.set_xticks(range(len(groups)), [str(v) for v, _ in groups])
     ax.set_xlim(-0.5, len(groups) - 0.5)

@@ -152,6 +152,8 @@ def test_grid_and_folder_errors(tmp_path, capsys):
         (["--grid", str(ok_grid), "--out", str(tmp_path / "o"), "--workers", "0"], "--workers: must be at least 1"),
         (["--grid", str(ok_grid), "--out", str(tmp_path / "o"), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
          "--workers: not used with --scheduler"),
+        (["--grid", str(ok_grid), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:1"],
+         "--scheduler: cannot connect to tcp://127.0.0.1:1"),
     ]:
         assert main(["sweep", str(QUICK), *args]) == 2
         err = capsys.readouterr().err
