@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import dask
+import distributed  # noqa: F401 (loads the distributed.* settings read below)
 
 from mmtrack.sweep import FINISHED, load_grid, run_cell, run_sweep
 

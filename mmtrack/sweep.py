@@ -43,7 +43,9 @@ parameters) are JSON strings.
 Processes: a Dask worker runs one cell at a time (`threads_per_worker=1`), each as
 `python -m mmtrack.cli run` in a session of its own, killed with its IK process on timeout. `mmtrack
 run` solves the IK in a second process (`ik_workers: 1`), so one Dask worker per core is right.
-Ctrl-C stops the running cells, keeps what finished (the table is up to date) and re-raises.
+Ctrl-C stops the running cells, keeps what finished (the table is up to date) and re-raises: the local
+workers ignore SIGINT, so they live on to kill their cells (a worker dying mid-cell, or a sweep killed
+otherwise, leaves its cell to finish on its own).
 """
 from __future__ import annotations
 
