@@ -34,7 +34,7 @@ def swept(tmp_path_factory):
     return out, grid, code, pd.read_parquet(out / "results.parquet")
 
 
-def test_two_cells_end_to_end(swept, capsys):
+def test_two_cells_end_to_end(swept):
     out, _, code, table = swept
     assert code == 1  # a cell errored (the infeasible one)
     assert list(table["cell"][:2]) == ["seed=0-843f5ee4", "seed=1-fde21282"]  # the grid's order, stable names
