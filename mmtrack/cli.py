@@ -1,8 +1,9 @@
-"""Command line: `mmtrack check|plan|run SCENARIO ...`, `mmtrack grade SUBMISSION...` and
+"""Command line: `mmtrack check|plan|run|sweep SCENARIO ...`, `mmtrack grade SUBMISSION...` and
 `mmtrack course build --out DIR`.
 
-Exit codes: 0 success; 1 the run completed but failed the task (`run`), or not every exercise
-graded passed (`grade`); 2 user error; 130 interrupted (Ctrl-C; what was logged is kept).
+Exit codes: 0 success; 1 the run completed but failed the task (`run`), a cell of a sweep errored
+or timed out (`sweep`), or not every exercise graded passed (`grade`); 2 user error; 130
+interrupted (Ctrl-C; what was logged, or the sweep's finished cells, is kept).
 
 User errors (bad scenario, bad arguments, refusing to overwrite) print one line
 `mmtrack: error: <field>: <reason>` and exit 2, never a traceback.
@@ -116,6 +117,22 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         raise UserError(message.removeprefix("argument "))
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from mmtrack.run import EXIT_INTERRUPTED
+    from mmtrack.sweep import FINISHED, STATUSES, run_sweep
+
+    try:
+        table = run_sweep(args.scenario, args.grid, args.out, workers=args.workers, scheduler=args.scheduler,
+                          progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"mmtrack: interrupted: the finished cells are in {args.out / 'results.csv'}; "
+              "rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    counts = table["status"].value_counts()
+    print(f"{args.out}: {len(table)} cells, " + ", ".join(f"{counts.get(s, 0)} {s}" for s in STATUSES)
+          + "; results.parquet, results.csv, figures/")
+    return 0 if table["status"].isin(FINISHED).all() else 1
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="mmtrack", description=__doc__.splitlines()[0])
@@ -166,6 +183,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="base seed of the per-student hidden variants on Gradescope")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=_cmd_course_build)
+
+    p = sub.add_parser("sweep", help="run the scenario over a grid of parameter values (Dask), into one table")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--grid", type=Path, required=True, help="grid file: product and/or cells of scenario paths")
+    p.add_argument("--out", type=Path, required=True, help="sweep folder (a rerun resumes it)")
+    p.add_argument("--workers", type=int, default=None, help="local Dask workers, one cell each (default 1)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://HOST:8786) whose workers run the cells")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 
