@@ -1,4 +1,6 @@
-"""Command line: `mmtrack check|plan|run|sweep SCENARIO ...`, `mmtrack grade SUBMISSION...` and
+"""The mmtrack command line: check, plan, run and sweep a scenario; grade exercises; build a course.
+
+`mmtrack check|plan|run|sweep SCENARIO ...`, `mmtrack grade SUBMISSION...` and
 `mmtrack course build --out DIR`.
 
 Exit codes: 0 success; 1 the run completed but failed the task (`run`), a cell of a sweep errored
