@@ -1,5 +1,17 @@
-"""Meshcat views of a scenario and the team (servers bind to localhost only)."""
+"""Meshcat views of a scenario and the team (servers bind to localhost only), and in a notebook.
+
+Inside a notebook, `inline_viewer(meshcat)` shows the live viewer in the output cell (where the
+notebook's browser can reach the server), and `inline_recording(meshcat)` embeds the last published
+recording as self-contained HTML, so a re-opened notebook, or one on a hosted JupyterHub, still shows
+the robots. On a hosted Jupyter the server keeps binding to localhost: install jupyter-server-proxy
+on the hub and set MMTRACK_MESHCAT_PROXY=1, and the inline viewer goes through the hub's
+`proxy/<port>/` path instead of the localhost URL.
+"""
 from __future__ import annotations
+
+import html
+import os
+from urllib.parse import urlparse
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
@@ -19,6 +31,30 @@ def start_meshcat() -> Meshcat:
     if _MESHCAT is None:
         _MESHCAT = Meshcat(MeshcatParams(host="localhost"))
     return _MESHCAT
+
+
+def viewer_url(meshcat: Meshcat) -> str:
+    """The URL a notebook's browser opens: the server's own, or the hub proxy's relative path with
+    MMTRACK_MESHCAT_PROXY=1 (jupyter-server-proxy)."""
+    if os.environ.get("MMTRACK_MESHCAT_PROXY", "0") == "1":
+        return f"proxy/{urlparse(meshcat.web_url()).port}/"
+    return meshcat.web_url()
+
+
+def inline_viewer(meshcat: Meshcat, height: int = 480):
+    """The live Meshcat viewer inside the notebook's output (an IFrame of `viewer_url`)."""
+    from IPython.display import IFrame
+
+    return IFrame(viewer_url(meshcat), width="100%", height=height)
+
+
+def inline_recording(meshcat: Meshcat, height: int = 480):
+    """The last published recording (`meshcat.PublishRecording()`) as self-contained HTML in the
+    output: the saved notebook shows it without the server (a few MB with the coarse meshes)."""
+    from IPython.display import HTML
+
+    page = html.escape(meshcat.StaticHtml(), quote=True)
+    return HTML(f'<iframe srcdoc="{page}" style="width: 100%; height: {height}px; border: none"></iframe>')
 
 
 def show_points(meshcat: Meshcat, path: str, points_W: np.ndarray, radius: float = 0.08,
