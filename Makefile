@@ -22,11 +22,13 @@ demo: $(STAMP)
 	$(VENV)/bin/mmtrack run data/paper.yaml --out $(OUT) --force
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
 	MMTRACK_SHORT=1 $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile --ignore=tests/browser tests
 	MMTRACK_SHORT=1 $(VENV)/bin/python -m pytest -q --nbval-lax --nbval-current-env -p no:randomly notebooks
 
 # Inner loop: everything but the slow tests.
 test-fast: $(STAMP)
+	$(VENV)/bin/ruff check .
 	MMTRACK_SHORT=1 $(VENV)/bin/python -m pytest -q -n 2 -m "not slow" --ignore=tests/browser tests
 
 # The notebooks in a real browser (JupyterLab + Debian's chromium via Playwright) and a Meshcat recording.
