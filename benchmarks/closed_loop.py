@@ -42,8 +42,10 @@ def row(label: str, runs: list[dict]) -> str:
     rtf = [r["rtf"] for r in runs]
     spread = f"{min(rtf):.2f}-{max(rtf):.2f}" if len(rtf) > 1 else f"{rtf[0]:.2f}"
     return (f"{label:<28} {runs[0]['sim_s']:>6.0f} {statistics.median(rtf):>6.2f} {spread:>11} "
-            f"{statistics.median(r['ik_p50_ms'] for r in runs):>7.1f} {statistics.median(r['ik_p99_ms'] for r in runs):>7.1f} "
-            f"{statistics.median(r['ik_failures'] for r in runs):>5.0f} {statistics.median(r['ik_wait_s'] for r in runs):>7.1f}")
+            f"{statistics.median(r['ik_p50_ms'] for r in runs):>7.1f} "
+            f"{statistics.median(r['ik_p99_ms'] for r in runs):>7.1f} "
+            f"{statistics.median(r['ik_failures'] for r in runs):>5.0f} "
+            f"{statistics.median(r['ik_wait_s'] for r in runs):>7.1f}")
 
 
 def main() -> None:
@@ -51,7 +53,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3, help="repetitions of each case (machine noise)")
     ap.add_argument("--quick", action="store_true", help="only data/quick.yaml (the sweeps)")
     args = ap.parse_args()
-    print(f"{'case':<28} {'sim s':>6} {'RTF':>6} {'RTF range':>11} {'IK p50':>7} {'IK p99':>7} {'fail':>5} {'wait s':>7}")
+    print(f"{'case':<28} {'sim s':>6} {'RTF':>6} {'RTF range':>11} {'IK p50':>7} {'IK p99':>7} {'fail':>5} "
+          f"{'wait s':>7}")
     quick = load_scenario(DATA / "quick.yaml")
     if not args.quick:
         paper = load_scenario(DATA / "paper.yaml")
@@ -64,7 +67,7 @@ def main() -> None:
         t0 = time.perf_counter()
         try:
             print(row(f"quick, N={n}, pipelined", [measure(s, None, 1) for _ in range(args.runs)]))
-        except Exception as e:  # a team size the scenario does not suit: say so and go on
+        except Exception as e:  # noqa: BLE001 - a team size the scenario does not suit: say so and go on
             print(f"quick, N={n}: {type(e).__name__}: {str(e).splitlines()[0]} ({time.perf_counter() - t0:.0f} s)")
 
 

@@ -24,8 +24,8 @@ def timed(scenario, p_WO, **footprint) -> str:
         r = plan_footprints(s, p_WO).report
     except FootprintInfeasible as e:
         return f"{time.perf_counter() - t0:7.2f} s  infeasible: {e}"
-    return (f"{r.total_time_s:7.2f} s  (SNOPT {r.solve_time_s:6.2f} s, {len(r.windows)} windows, {r.n_variables} variables, "
-            f"{r.n_obstacle_rows} obstacle rows, margin {r.min_superellipse_margin:+.1e})")
+    return (f"{r.total_time_s:7.2f} s  (SNOPT {r.solve_time_s:6.2f} s, {len(r.windows)} windows, "
+            f"{r.n_variables} variables, {r.n_obstacle_rows} obstacle rows, margin {r.min_superellipse_margin:+.1e})")
 
 
 def main() -> None:

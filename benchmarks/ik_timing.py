@@ -4,8 +4,9 @@ cost on/off, distance route, team size. Prints a markdown table.
 Replay design: a reference run (analytic route, budget 10, collision cost on) goes along the
 references of data/quick.yaml (or `--scenario paper`, its first `--until` s) with N robots: by
 default the real offline plan (MAPS^2, smoothing, footprint planner) sampled at the IK rate, or
-(`--references straight`, quick.yaml only) the hand-made straight squeeze through the passage. Every variant then solves each update k from that run's previous
-target q_des[k-1], so all variants see the same inputs. Only the updates with the collision term
+(`--references straight`, quick.yaml only) the hand-made straight squeeze through the passage.
+Every variant then solves each update k from that run's previous target q_des[k-1], so all
+variants see the same inputs. Only the updates with the collision term
 active (object near an obstacle) are timed.
 
     .venv/bin/python benchmarks/ik_timing.py [--robots 2 3 4] [--budgets 5 10 20] [--references plan|straight]

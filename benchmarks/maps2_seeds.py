@@ -43,7 +43,8 @@ def main() -> None:
         iterations.append(r.iterations)
         rho_plan.append(r.robustness.value)
         t, x = maps2_samples_to_horizon(r, s.task.horizon)
-        rho_smooth.append(smoothed_robustness(phi, smooth_samples(t, x, p.dt, p.sigma, p.max_sample_gap), p.robustness_dt).value)
+        smoothed = smooth_samples(t, x, p.dt, p.sigma, p.max_sample_gap)
+        rho_smooth.append(smoothed_robustness(phi, smoothed, p.robustness_dt).value)
         print(f"seed {seed:3d}: {r.time_s:6.2f} s, {r.iterations:5d} iterations, {len(r.times):3d} samples, "
               f"robustness {r.robustness.value:.3f} (smoothed {rho_smooth[-1]:.3f})")
     n_ok = args.seeds - len(failures)

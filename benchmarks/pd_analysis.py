@@ -28,12 +28,14 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
 
     print("== Lyapunov check: V_dot <= -edot'K_v edot (relative to the peak dissipation), w = 0")
-    cols = ["model_violation", "skew", "fd_violation", "fd_error", "dissipation_ratio", "rate", "rate_linear", "e_final"]
+    cols = ["model_violation", "skew", "fd_violation", "fd_error", "dissipation_ratio", "rate", "rate_linear",
+            "e_final"]
     for mobile in (False, True):
         for time_step, sample_dt, duration in ((0.0, 1e-4, 0.1), (0.0, 1e-3, 3.0), (1e-3, 1e-3, 3.0)):
             arm = make_arm(sc, mobile=mobile, time_step=time_step)
             df = ly.lyapunov_study(arm, paper_law(arm), args.runs, duration, sample_dt)
-            label = f"{'mobile' if mobile else 'fixed'} base, time_step {time_step:g}, samples {sample_dt:g} s, {duration:g} s"
+            label = (f"{'mobile' if mobile else 'fixed'} base, time_step {time_step:g}, samples {sample_dt:g} s, "
+                     f"{duration:g} s")
             print(f"-- {label}: max over {args.runs} runs (rate: min, median)")
             summary = df[cols].max().drop("rate")
             if df.rate.notna().any():

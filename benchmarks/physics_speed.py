@@ -55,7 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     print(table.to_string(index=False, float_format="{:.4g}".format))
     if len(rows) >= 2:
         ref, fast = rows[0], rows[-1]
-        print(f"RTF ratio {fast['rtf'] / ref['rtf']:.2f}; robustness diff {abs(fast['robustness'] - ref['robustness']):.4f}; "
+        print(f"RTF ratio {fast['rtf'] / ref['rtf']:.2f}; "
+              f"robustness diff {abs(fast['robustness'] - ref['robustness']):.4f}; "
               f"min obstacle diff {1000 * abs(fast['min_obstacle_m'] - ref['min_obstacle_m']):.1f} mm; min self diff "
               f"{1000 * abs(fast['min_self_m'] - ref['min_self_m']):.1f} mm; stretch diff "
               f"{abs(fast['grasp_stretch_mm'] - ref['grasp_stretch_mm']):.2f} mm")

@@ -41,10 +41,12 @@ def _ik(**kw) -> Callable[[Scenario], Scenario]:
 
 ABLATIONS = (
     Ablation("reference", "the scenario as given"),
-    Ablation("no collision cost", "eq_passage:ik without c_collision (both potentials' weight 0)", _ik(collision_weight=0.0)),
+    Ablation("no collision cost", "eq_passage:ik without c_collision (both potentials' weight 0)",
+             _ik(collision_weight=0.0)),
     Ablation("no footprint planner", "the nominal formation carried along the object's plan", nominal_bases=True),
     *(Ablation(f"IK budget {n}", f"{n} SNOPT major iterations per update", _ik(max_iterations=n)) for n in (3, 5, 20)),
-    Ablation("IK converged", f"{CONVERGED_BUDGET} major iterations (to convergence)", _ik(max_iterations=CONVERGED_BUDGET)),
+    Ablation("IK converged", f"{CONVERGED_BUDGET} major iterations (to convergence)",
+             _ik(max_iterations=CONVERGED_BUDGET)),
     *(Ablation(f"IK rate {r:g} Hz", f"IK updates at {r:g} Hz", _ik(rate_hz=r)) for r in (5.0, 20.0)),
     Ablation("weld grasp", "SAP weld constraints instead of the bushings",
              lambda s: dataclasses.replace(s, team=dataclasses.replace(s.team, grasp_model="weld"))),

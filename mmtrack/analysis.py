@@ -180,7 +180,8 @@ def passages(scenario: Scenario, log: pd.DataFrame, distances: DistanceSeries) -
                 near = np.linalg.norm(p - 0.5 * (qa + qb), axis=1) < reach
                 near &= np.abs(t - tc) < 60.0  # this visit, not a later one
                 j = int(np.flatnonzero(near)[np.argmin(distances.obstacle[near])])
-                out.append(Passage(f"{a.name} | {b.name}", width, tc, float(distances.obstacle[j]), distances.obstacle_pair[j]))
+                out.append(Passage(f"{a.name} | {b.name}", width, tc, float(distances.obstacle[j]),
+                                   distances.obstacle_pair[j]))
     return sorted(out, key=lambda q: q.time_s)
 
 
@@ -322,8 +323,8 @@ def is_success(e: Execution) -> tuple[bool, list[str]]:
         why.append(f"self collision: {e.min_self_pair} ({e.min_self_distance_m:.3f} m)")
     c = e.contacts
     if c["count"]:
-        why.append(f"{c['count']} contact samples at the physics steps, first at t = {c['first_time_s']:.3f} s, deepest "
-                   f"{1000 * c['deepest_penetration_m']:.1f} mm ({c['deepest_pair']})")
+        why.append(f"{c['count']} contact samples at the physics steps, first at t = {c['first_time_s']:.3f} s, "
+                   f"deepest {1000 * c['deepest_penetration_m']:.1f} mm ({c['deepest_pair']})")
     return not why, why
 
 
@@ -407,7 +408,8 @@ def fig_snapshots(scenario: Scenario, team: Team, t: np.ndarray, q: np.ndarray, 
         for r in team.robots:
             b = q[k][r.q_indices[:2]]
             ax.add_patch(Circle(b, scenario.team.base.radius, fc=(0.3, 0.3, 0.32, 0.6), ec="k"))
-            pts = [plant.GetBodyByName(f"panda_link{j}", r.model).EvalPoseInWorld(ctx).translation()[:2] for j in range(8)]
+            pts = [plant.GetBodyByName(f"panda_link{j}", r.model).EvalPoseInWorld(ctx).translation()[:2]
+                   for j in range(8)]
             pts.append(r.E.CalcPoseInWorld(ctx).translation()[:2])
             ax.plot(*np.array(pts).T, "-o", color="0.15", ms=2, lw=1.5)
         p = X_WO.translation()

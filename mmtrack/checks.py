@@ -42,6 +42,7 @@ def check_scenario(scenario: Scenario) -> list[str]:
         f"team: {team.n} mobile Pandas, formation radius {s.team.formation_radius} m, grasp {s.team.grasp_model}; "
         f"object {list(s.object.size)} m, {s.object.mass} kg at {list(s.object.start)}",
         f"initial configuration: grasps reached, min base gap {gaps.min():.2f} m"
-        + (f", nearest obstacle {nearest.distance:.2f} m ({nearest.name_a} to {nearest.name_b})" if nearest.name_a else ""),
+        + (f", nearest obstacle {nearest.distance:.2f} m ({nearest.name_a} to {nearest.name_b})"
+           if nearest.name_a else ""),
     ]
     return lines + task_lines

@@ -60,7 +60,7 @@ def _worker(scenario: Scenario, plan: PlanSamples, q0: np.ndarray, n_steps: int,
     try:
         for step in ik_steps(scenario, plan, q0, n_steps):
             results.put(step)
-    except BaseException as e:  # report, so the simulation stops with the reason
+    except BaseException as e:  # noqa: BLE001 - report any failure, so the simulation stops with the reason
         results.put(RuntimeError(f"IK worker failed: {type(e).__name__}: {e}"))
 
 

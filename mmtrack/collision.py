@@ -158,13 +158,16 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
 
     spec = s.team.base
     base_spheres = [
-        register(r.base_body, RigidTransform([0, 0, z]), Sphere(base_sphere_radius(s)), f"robot{r.index}_base_sphere{k}")
+        register(
+            r.base_body, RigidTransform([0, 0, z]), Sphere(base_sphere_radius(s)), f"robot{r.index}_base_sphere{k}"
+        )
         for r in team.robots
         for k, z in enumerate((0.25 * spec.height, 0.75 * spec.height))
     ]
     centres, radius = _sphere_grid(s.object.size, OBJECT_SPHERE_GRID)
     object_spheres = [
-        register(team.object_body, RigidTransform(c), Sphere(radius), f"object_sphere{k}") for k, c in enumerate(centres)
+        register(team.object_body, RigidTransform(c), Sphere(radius), f"object_sphere{k}")
+        for k, c in enumerate(centres)
     ]
     obstacles = []
     for obs, gid in zip(s.obstacles, team.obstacle_geometries):
@@ -271,7 +274,9 @@ def _box_on(a: np.ndarray, u: np.ndarray, s: tuple, t: tuple, z: tuple) -> tuple
     """The box spanning s along u, t along u's left normal (from the floor point a) and z (m), in W."""
     inward = np.array([-u[1], u[0]])
     centre = a + u * (s[0] + s[1]) / 2 + inward * (t[0] + t[1]) / 2
-    X_WS = RigidTransform(RotationMatrix.MakeZRotation(math.atan2(u[1], u[0])), [centre[0], centre[1], (z[0] + z[1]) / 2])
+    X_WS = RigidTransform(
+        RotationMatrix.MakeZRotation(math.atan2(u[1], u[0])), [centre[0], centre[1], (z[0] + z[1]) / 2]
+    )
     return X_WS, Box(s[1] - s[0], t[1] - t[0], z[1] - z[0])
 
 
@@ -290,7 +295,8 @@ class DistanceTerms:
     grad_obstacle: np.ndarray
     cost_self: float
     grad_self: np.ndarray
-    min_obstacle: float  # m, over all robot-obstacle pairs, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
+    # m, over all robot-obstacle pairs, exact below OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
+    min_obstacle: float
     min_self: float  # m, over all self pairs
     n_pairs: int  # pairs within the cutoffs (those in the sums)
 
@@ -369,7 +375,8 @@ class _Distances:
         oa = g.obstacle_a
         co = c[oa]
         gap = np.maximum(np.maximum(self._obs_lo - co.max(axis=0), co.min(axis=0) - self._obs_hi), 0.0)
-        near = np.nonzero(np.sqrt((gap * gap).sum(axis=1)) - self._r_max < max(obstacle_distance, OBSTACLE_REPORT_DISTANCE))[0]
+        reach = max(obstacle_distance, OBSTACLE_REPORT_DISTANCE)
+        near = np.nonzero(np.sqrt((gap * gap).sum(axis=1)) - self._r_max < reach)[0]
         p_S = (co @ self._R_SW[near].reshape(-1, 3).T - self._p_WS_S[near].ravel()).reshape(len(oa), len(near), 3)
         d_obs = box_signed_distance(p_S, g.half_size[near][None]) - g.radius[oa][:, None]
         i, j = np.nonzero(d_obs < obstacle_distance)
@@ -386,7 +393,9 @@ class _Distances:
 
     def _screen_for(self, q: np.ndarray, obstacles: bool, self_pairs: bool) -> _Screen:
         return self.screen(
-            q, self.potential.cutoff if obstacles else -math.inf, self.self_potential.cutoff if self_pairs else -math.inf
+            q,
+            self.potential.cutoff if obstacles else -math.inf,
+            self.self_potential.cutoff if self_pairs else -math.inf,
         )
 
     def _sum(self, d: np.ndarray, n_obstacle: int, grads: np.ndarray, s: _Screen) -> DistanceTerms:

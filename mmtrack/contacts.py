@@ -69,7 +69,9 @@ class ContactMonitor(LeafSystem):
         super().__init__()
         self._roles = geometry_roles(team)
         self.record = ContactRecord()
-        self.contact_results_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self.contact_results_port = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults())
+        )
         self.DeclarePerStepPublishEvent(self._inspect)
 
     def _label(self, a, b) -> str | None:

@@ -141,7 +141,9 @@ class PdGravityController(LeafSystem):
         nx = team.plant.num_multibody_states()
         self.state_port = self.DeclareVectorInputPort("state", BasicVector(nx))
         self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(self._q_idx)))
-        self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(team.plant.num_actuators()), self._calc)
+        self.actuation_port = self.DeclareVectorOutputPort(
+            "actuation", BasicVector(team.plant.num_actuators()), self._calc
+        )
         self.desired_state_ports = []
         if self.implicit:
             for r in team.robots:

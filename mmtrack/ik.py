@@ -113,13 +113,17 @@ class IKRecord:
     cost_collision: float  # robot-obstacle sum of phi (the paper's "collision cost" figure)
     cost_self: float  # the same potential over the self-collision pairs
     collision_active: bool  # selective activation: object near an obstacle
-    min_distance: float  # smallest robot-obstacle signed distance (IK geometry), exact below collision.OBSTACLE_REPORT_DISTANCE (else inf or a lower bound)
+    # smallest robot-obstacle signed distance (IK geometry), exact below collision.OBSTACLE_REPORT_DISTANCE
+    # (else inf or a lower bound)
+    min_distance: float
     min_self_distance: float
     object_error: float  # max_i ||R_WEi p_EiO + p_WEi - x_od||
     grasp_error_p: float  # max_i ||p_WEi - p_WGi||, G_i the grasp frame on the solution's object pose
     grasp_error_R: float  # max_i angle(R_WEi, R_WGi)
     solver_info: int  # SNOPT's INFO (1 optimal, 32 major iteration limit, ...)
-    iterations: int  # major iterations: the budget when SNOPT hit it (INFO 32), else -1 (stopped earlier; SNOPT does not report the count through Drake)
+    # major iterations: the budget when SNOPT hit it (INFO 32), else -1 (stopped earlier; SNOPT does not
+    # report the count through Drake)
+    iterations: int
     evaluations: int  # cost/constraint evaluations
     wall_time: float  # s, the whole solve() call
     success: bool  # False: the previous target was returned
@@ -341,7 +345,8 @@ class OnlineIK:
         R_WE = np.array([X.rotation().matrix() for X in X_WE])
         p_WE = np.array([X.translation() for X in X_WE])
         J = np.array([
-            plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W) for r in team.robots
+            plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W)
+            for r in team.robots
         ]) @ dq_dx  # (N, 6, nx)
         rel = np.einsum("nij,njk->nki", R_WE, self.grasp.P_E)  # (N, 3 points, 3): the grasp points relative to p_WE
         # v_P = v_E + w x rel = v_E - [rel]x w, for every hand's three points at once.
@@ -462,7 +467,8 @@ class OnlineIK:
         result = SnoptSolver().Solve(prog, x_init - s.origin, _snopt_options(iterations, p.snopt_step_limit))
         info = int(result.get_solver_details().info)
         x_snopt = result.GetSolution(v) + s.origin
-        raw = float(np.abs(self._evaluate(s, x_snopt, collision=False)["res"]).max()) if np.all(np.isfinite(x_snopt)) else math.inf
+        raw = (float(np.abs(self._evaluate(s, x_snopt, collision=False)["res"]).max())
+               if np.all(np.isfinite(x_snopt)) else math.inf)
         x_sol = self._restore_grasp(s, x_snopt)
         evaluations = s.evaluations
 

@@ -48,7 +48,8 @@ from mmtrack.team import Team, add_team, initial_configuration
 # Lyapunov function V_i and its derivative
 
 
-def lyapunov_series(arm: Arm, law: ControlLaw, traj: Trajectory, disturbance: Disturbance | None = None) -> pd.DataFrame:
+def lyapunov_series(arm: Arm, law: ControlLaw, traj: Trajectory,
+                    disturbance: Disturbance | None = None) -> pd.DataFrame:
     """V_i, V_dot and the bound along a trajectory, one row per sample.
 
     Columns: t; V = 1/2 edot'M edot + 1/2 e'K_p e; V_dot (model: Drake's M, C qdot, g, Mdot at
@@ -67,7 +68,8 @@ def lyapunov_series(arm: Arm, law: ControlLaw, traj: Trajectory, disturbance: Di
         e = q - qd
         V = 0.5 * v @ M @ v + 0.5 * e @ (kp * e)
         V_dot = v @ (tau + w - c - g - arm.damping * v) + 0.5 * v @ Mdot @ v + e @ (kp * v)
-        rows.append((t, V, V_dot, -v @ (kv * v) + v @ w, v @ c - 0.5 * v @ Mdot @ v, np.linalg.norm(e), np.linalg.norm(v)))
+        rows.append((t, V, V_dot, -v @ (kv * v) + v @ w, v @ c - 0.5 * v @ Mdot @ v,
+                     np.linalg.norm(e), np.linalg.norm(v)))
     df = pd.DataFrame(rows, columns=["t", "V", "V_dot", "bound", "skew_residual", "e_norm", "edot_norm"])
     # Centred difference of V over [t_k-1, t_k+1] against Simpson's mean of V_dot over the same
     # window: the comparison's own error is O(dt^4), so what remains is the simulator's.
@@ -174,7 +176,8 @@ def saturation_study(arm: Arm, law: ControlLaw, joint_errors: list[float] = (0.0
             ideal = np.array([law(arm.plant, arm.set_state(q, v), qd) for q, v, qd in zip(traj.q, traj.v, traj.q_des)])
             e = traj.e
             settled = np.flatnonzero(np.linalg.norm(e, axis=1) >= settle_tol)
-            settle = traj.t[settled[-1] + 1] if len(settled) and settled[-1] + 1 < len(traj.t) else (0.0 if not len(settled) else np.nan)
+            settle = (traj.t[settled[-1] + 1] if len(settled) and settled[-1] + 1 < len(traj.t)
+                      else (0.0 if not len(settled) else np.nan))
             rows.append(dict(
                 e0=e0, saturated=saturated,
                 at_limit_share=float((np.abs(ideal) >= arm.effort_limits).any(axis=1).mean()),
@@ -281,10 +284,12 @@ def iss_sweep(
     for kind in kinds:
         for b in bounds:
             d = make_disturbance(kind, arm.n, b, frequency_hz, hold_s, seed)
-            traj = simulate_arm(arm, law, arm.q_nominal, disturbance=d, duration=duration, sample_dt=max(arm.time_step, 1e-3))
+            traj = simulate_arm(arm, law, arm.q_nominal, disturbance=d, duration=duration,
+                                sample_dt=max(arm.time_step, 1e-3))
             e = np.linalg.norm(traj.e, axis=1)
             l1 = lin.peak_to_peak_bound(np.full(arm.n, b))
-            row = dict(kind=kind, w_inf=b, ultimate=float(np.max(e[traj.t >= settle])), e_final=float(e[-1]), bound_l1=l1)
+            row = dict(kind=kind, w_inf=b, ultimate=float(np.max(e[traj.t >= settle])), e_final=float(e[-1]),
+                       bound_l1=l1)
             if kind == "constant":
                 e_ss = lin.steady_error(d.w)
                 row["predicted"] = float(np.linalg.norm(e_ss))
@@ -329,13 +334,15 @@ def multirate_study(
     PD's velocity lag); tau_max = peak |tau| (N*m or N).
     """
     duration = period if duration is None else duration
-    amp = np.concatenate([np.full(3, base_amplitude), np.full(7, joint_amplitude)]) if arm.mobile else np.full(7, joint_amplitude)
+    amp = (np.concatenate([np.full(3, base_amplitude), np.full(7, joint_amplitude)]) if arm.mobile
+           else np.full(7, joint_amplitude))
     ref = smooth_reference(arm.q_nominal, amp, period)
     rows = []
     for s in gain_scales:
         law = paper_law(arm, scaled_params(arm.scenario.controller, s))
         for rate in rates_hz:
-            traj = simulate_arm(arm, law, arm.q_nominal, q_des=ref, update_rate_hz=rate, duration=duration, sample_dt=max(arm.time_step, 1e-3))
+            traj = simulate_arm(arm, law, arm.q_nominal, q_des=ref, update_rate_hz=rate, duration=duration,
+                                sample_dt=max(arm.time_step, 1e-3))
             r = np.array([ref(t) for t in traj.t])
             err = np.linalg.norm(traj.q - r, axis=1)
             lag = np.linalg.norm(_reference_velocity(amp, period, traj.t) * (law.kv / law.kp), axis=1)

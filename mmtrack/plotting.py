@@ -31,7 +31,8 @@ def plot_world(scenario: Scenario, ax: plt.Axes | None = None, labels: bool = Tr
     return ax
 
 
-def plot_formation(scenario: Scenario, ax: plt.Axes | None = None, p_WO_xy=None, yaw_WO: float | None = None) -> plt.Axes:
+def plot_formation(scenario: Scenario, ax: plt.Axes | None = None, p_WO_xy=None,
+                   yaw_WO: float | None = None) -> plt.Axes:
     """Top view of the nominal formation: base discs, grasp points and target distances alpha_ij."""
     if ax is None:
         _, ax = plt.subplots(figsize=(4, 4))
@@ -63,7 +64,8 @@ def plot_formation(scenario: Scenario, ax: plt.Axes | None = None, p_WO_xy=None,
     return ax
 
 
-def fig_postprocessing(times: np.ndarray, positions: np.ndarray, smoothed, max_speed: float | None = None) -> plt.Figure:
+def fig_postprocessing(times: np.ndarray, positions: np.ndarray, smoothed,
+                       max_speed: float | None = None) -> plt.Figure:
     """The paper's 'post-processing of trajectories from MAPS^2' figure: the samples (times (K,) s,
     positions (K, 3) m), cubic spline, Gaussian smoothing and cubic Hermite per coordinate, and the
     speed of the spline and of the Hermite trajectory (with the speed limit). `smoothed` is a
@@ -82,7 +84,8 @@ def fig_postprocessing(times: np.ndarray, positions: np.ndarray, smoothed, max_s
         ax.set_ylabel(f"{name} [m]")
     axes[0].legend(fontsize=7, ncol=2)
     speed = np.linalg.norm(np.asarray(sm.p_WO.MakeDerivative().vector_values(sm.t)).T, axis=1)
-    axes[3].plot(sm.t[1:], np.linalg.norm(np.diff(sm.x_spline, axis=0), axis=1) / np.diff(sm.t), "C1", lw=1, label="spline")
+    axes[3].plot(sm.t[1:], np.linalg.norm(np.diff(sm.x_spline, axis=0), axis=1) / np.diff(sm.t), "C1", lw=1,
+                 label="spline")
     axes[3].plot(sm.t, speed, "C0", label="Hermite")
     if max_speed is not None:
         axes[3].axhline(max_speed, color="r", lw=0.5, label="max_object_speed")

@@ -89,7 +89,8 @@ def write_run_outputs(folder: Path, scenario: Scenario, result, report: analysis
     nq = result.team.plant.num_positions()
     crossings = report.execution.passages
     times = [c["time_s"] for c in crossings] or analysis.passage_times(scenario, report.log)
-    titles = [f"t = {c['time_s']:.1f} s, {c['between']}\nnearest {100 * c['min_distance_m']:.1f} cm ({c['nearest_pair']})"
+    titles = [f"t = {c['time_s']:.1f} s, {c['between']}\n"
+              f"nearest {100 * c['min_distance_m']:.1f} cm ({c['nearest_pair']})"
               for c in crossings] or None
     if times:
         _save(analysis.fig_snapshots(scenario, result.team, result.t, result.x[:, :nq], times, titles),
@@ -149,7 +150,8 @@ def simulate_and_judge(scenario: Scenario, plan: PlanSamples, folder: Path, plan
         bar.close()
     report = analysis.judge(scenario, plan, result)
     ok, why = analysis.is_success(report.execution)
-    summary = RunSummary(plan_figures, report.execution, ok, why, round(time.perf_counter() - t0 - result.wall_time_s, 3))
+    summary = RunSummary(plan_figures, report.execution, ok, why,
+                         round(time.perf_counter() - t0 - result.wall_time_s, 3))
     html = meshcat.StaticHtml() if meshcat is not None else None
     write_run_outputs(folder, scenario, result, report, summary, html)
     code = EXIT_INTERRUPTED if result.interrupted else (EXIT_OK if ok else EXIT_FAILED)

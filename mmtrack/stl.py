@@ -333,7 +333,8 @@ def _evaluate(phi: Formula, t: np.ndarray, p_WO: np.ndarray, n: int | None) -> t
     rho = _trace(phi, t, x, n)
     if np.isnan(rho).any():
         i = int(np.nonzero(np.isnan(rho))[0][0])
-        raise STLError(f"a window of the formula seen from t = {t[i]:.6g} s holds no sample; sample the signal more densely")
+        raise STLError(f"a window of the formula seen from t = {t[i]:.6g} s holds no sample; "
+                       "sample the signal more densely")
     return t[:n], rho
 
 

@@ -203,7 +203,8 @@ class _Parser:
         right = self.arith()
         for side, tok in ((left, start), (right, right_tok)):
             if side.vector:
-                raise ParseError(tok.line, tok.column, "a comparison needs scalars on both sides (use norm(...) for vectors)")
+                raise ParseError(tok.line, tok.column,
+                                 "a comparison needs scalars on both sides (use norm(...) for vectors)")
         return make_predicate(left, op, right)
 
     # arithmetic
@@ -223,7 +224,8 @@ class _Parser:
             tok = self.take()
             r = self.factor()
             if (tok.text == "*" and e.vector and r.vector) or (tok.text == "/" and r.vector):
-                raise ParseError(tok.line, tok.column, f"'{tok.text}' needs a scalar {'divisor' if tok.text == '/' else 'factor'}")
+                raise ParseError(tok.line, tok.column,
+                                 f"'{tok.text}' needs a scalar {'divisor' if tok.text == '/' else 'factor'}")
             e = BinOp(tok.text, e, r)
         return e
 
@@ -285,7 +287,8 @@ class _Parser:
         )
 
 
-def parse_formula(text: str, constants: dict[str, float] | None = None, clearance: ClearanceFn | None = None) -> Formula:
+def parse_formula(text: str, constants: dict[str, float] | None = None,
+                  clearance: ClearanceFn | None = None) -> Formula:
     """Parse the text syntax into a formula; `clearance(p_W (N,3)) -> (N,)` backs the name `clearance`."""
     parser = _Parser(text, constants or {}, clearance)
     phi = parser.formula()

@@ -32,7 +32,8 @@ def check_task(scenario: Scenario) -> list[str]:
     phi = task_formula(scenario)
     task = scenario.task
     if phi.horizon > task.horizon + 1e-9:
-        raise ScenarioError("task.horizon", f"the formula looks {_fmt(phi.horizon)} s ahead, beyond the horizon {_fmt(task.horizon)} s")
+        raise ScenarioError("task.horizon",
+                            f"the formula looks {_fmt(phi.horizon)} s ahead, beyond the horizon {_fmt(task.horizon)} s")
     problem = plannability(phi)
     if problem:
         raise ScenarioError("task.formula", f"MAPS^2 {problem}")
@@ -68,7 +69,8 @@ def check_task(scenario: Scenario) -> list[str]:
              + (f", {optional} under '|'" if optional else "") + f"), formula horizon {_fmt(phi.horizon)} s "
              f"(task horizon {_fmt(task.horizon)} s)"]
     if tightest[1]:
-        lines.append(f"task: tightest straight-line speed {tightest[0]:.3g} m/s of {task.max_object_speed:g} ({tightest[1]})")
+        lines.append(f"task: tightest straight-line speed {tightest[0]:.3g} m/s of {task.max_object_speed:g} "
+                     f"({tightest[1]})")
     return lines + check_margins(scenario, phi)
 
 

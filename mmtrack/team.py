@@ -208,7 +208,8 @@ def _build(builder: DiagramBuilder, scenario: Scenario, collision: Collision, vi
     """The plant of `add_team`, its default positions the nominal formation with the arms at Q_READY."""
     physical = plant_config is not None
     plant, scene_graph = AddMultibodyPlant(plant_config if physical else MultibodyPlantConfig(time_step=0.0), builder)
-    pd_gains = gains(scenario.controller, scenario.team.n_robots) if physical and scenario.controller.pd_implementation == "implicit" else None
+    implicit_pd = physical and scenario.controller.pd_implementation == "implicit"
+    pd_gains = gains(scenario.controller, scenario.team.n_robots) if implicit_pd else None
     robots_raw = []
     for i in range(scenario.team.n_robots):
         model = add_panda(plant, f"robot{i}", collision, visual)
@@ -321,7 +322,8 @@ def _filter_collisions(team: Team, floor_id) -> None:
         decl.ExcludeWithin(plant.CollectRegisteredGeometries(bodies))
         decl.ExcludeBetween(plant.CollectRegisteredGeometries([r.base_body]), GeometrySet(floor_id))
         if team.object_body is not None:
-            hand_side = [plant.GetBodyByName(n, r.model) for n in ("panda_hand", "panda_leftfinger", "panda_rightfinger")]
+            hand_side = [plant.GetBodyByName(n, r.model)
+                         for n in ("panda_hand", "panda_leftfinger", "panda_rightfinger")]
             decl.ExcludeBetween(
                 plant.CollectRegisteredGeometries(hand_side), plant.CollectRegisteredGeometries([team.object_body])
             )

@@ -1,6 +1,5 @@
 """The closed loop (stage 6): `mmtrack run` on data/quick.yaml in full, the pipelined IK, Ctrl-C."""
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -72,7 +72,8 @@ def test_gradients_agree_between_routes_and_with_finite_differences(ik, passage_
         for j in range(len(x)):
             e = np.zeros(len(x))
             e[j] = h
-            fd = (ik.collision_terms(x + e, "analytic").cost_obstacle - ik.collision_terms(x - e, "analytic").cost_obstacle) / (2 * h)
+            fd = (ik.collision_terms(x + e, "analytic").cost_obstacle
+                  - ik.collision_terms(x - e, "analytic").cost_obstacle) / (2 * h)
             assert fd == pytest.approx(a.grad_obstacle[j], abs=1e-5)
 
 
@@ -104,10 +105,12 @@ def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
     x - x_origin, so it does not depend on where the origin of W is)."""
     d = np.array([30.0, -20.0])
     data = yaml.safe_load((DATA / "quick.yaml").read_text())
-    data["workspace"] = {"x": [v + d[0] for v in data["workspace"]["x"]], "y": [v + d[1] for v in data["workspace"]["y"]]}
+    data["workspace"] = {"x": [v + d[0] for v in data["workspace"]["x"]],
+                         "y": [v + d[1] for v in data["workspace"]["y"]]}
     for obs in data["obstacles"]:
         obs["box"]["center"] = [obs["box"]["center"][0] + d[0], obs["box"]["center"][1] + d[1]]
-    data["object"]["start"] = [data["object"]["start"][0] + d[0], data["object"]["start"][1] + d[1], data["object"]["start"][2]]
+    start = data["object"]["start"]
+    data["object"]["start"] = [start[0] + d[0], start[1] + d[1], start[2]]
     data["task"]["formula"] = data["task"]["formula"].replace("[2.5, 0, 0.6]", f"[{2.5 + d[0]}, {d[1]}, 0.6]")
     moved = OnlineIK(scenario_from_dict(data))
     refs, records = passage_run
@@ -117,7 +120,8 @@ def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
     assert len(active) == 8
     for k in active:
         a = ik.solve(refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], records[k - 1].q_des)
-        b = moved.solve(refs.t[k], refs.p_WO[k] + np.r_[d, 0.0], refs.b[k] + d, refs.yaw[k], records[k - 1].q_des + shift)
+        b = moved.solve(refs.t[k], refs.p_WO[k] + np.r_[d, 0.0], refs.b[k] + d, refs.yaw[k],
+                        records[k - 1].q_des + shift)
         assert b.collision_active and b.success == a.success
         assert np.allclose(b.q_des - shift, a.q_des, atol=1e-6)
         assert b.cost_collision == pytest.approx(a.cost_collision, rel=1e-6, abs=1e-9)
@@ -156,7 +160,8 @@ def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
     for _ in range(40):
         rec = ik.solve(0.0, x_od, b_ref, yaw_ref, q_prev)
         assert not rec.success and rec.reason
-        assert np.all(np.isfinite([rec.cost_total, rec.wall_time])) and rec.min_distance > 0  # inf: no obstacle within 1 m
+        # min_distance inf: no obstacle within 1 m
+        assert np.all(np.isfinite([rec.cost_total, rec.wall_time])) and rec.min_distance > 0
         assert np.max(np.abs(rec.q_des - q_prev)) <= quick.ik.max_joint_step + 1e-9
         if np.array_equal(rec.q_des, q_prev):
             held = True  # no progress left: the previous target comes back
@@ -200,7 +205,8 @@ def test_decision_layout_maps_x_to_the_plant(ik):
     assert np.allclose(X_WO.translation(), x[L.p_WO], atol=1e-12)
     assert np.allclose(RollPitchYaw(X_WO.rotation()).vector(), x[L.rpy_WO], atol=1e-12)
     h = 1e-6
-    fd = np.array([(L.plant_positions(x + h * e)[0] - L.plant_positions(x - h * e)[0]) / (2 * h) for e in np.eye(L.nx)]).T
+    fd = np.array([(L.plant_positions(x + h * e)[0] - L.plant_positions(x - h * e)[0]) / (2 * h)
+                   for e in np.eye(L.nx)]).T
     assert np.allclose(dq_dx, fd, atol=1e-8)
 
 
@@ -227,7 +233,8 @@ def test_polygon_prism_boxes_distances(paper):
 
         def distances(p):
             return np.min([box_signed_distance((p - X.translation()) @ X.rotation().matrix(),
-                                               0.5 * np.array([b.width(), b.depth(), b.height()])) for X, b in boxes], axis=0)
+                                               0.5 * np.array([b.width(), b.depth(), b.height()]))
+                           for X, b in boxes], axis=0)
 
         # Beside it, below the top slabs' reach.
         p = np.column_stack([c + rng.uniform(-3, 3, (4000, 2)), rng.uniform(0.0, obs.height - 0.2, 4000)])

@@ -139,7 +139,8 @@ def test_team_tracking_error_falls_with_the_update_rate(scenario):
 def test_saturation_breaks_the_bound_only_when_the_limits_are_reached(arm_d):
     df = saturation_study(arm_d, paper_law(arm_d), [0.005, 0.1], duration=1.0).set_index(["e0", "saturated"])
     small, large = df.loc[0.005], df.loc[0.1]
-    assert small.at_limit_share.max() == 0 and small.loc[True].model_violation < 1e-12  # below the limits: the paper's law
+    # below the limits: the paper's law
+    assert small.at_limit_share.max() == 0 and small.loc[True].model_violation < 1e-12
     assert large.loc[True].at_limit_share > 0 and large.loc[True].model_violation > 0.05  # V_dot above -edot'K_v edot
     assert large.loc[False].model_violation < 1e-12
     assert large.loc[True].overshoot > 5 * large.loc[False].overshoot

@@ -91,5 +91,5 @@ def test_ends_with_its_exercise(nb):
     name = exercise.check.__name__
     assert "".join(call["source"]).strip() == f"from mmtrack.exercises import {name}\n{name}({exercise.function})"
     namespace = {}
-    exec(src, namespace)  # self-contained: grading runs only the tagged cell
+    exec(src, namespace)  # noqa: S102 - the notebook's own cell; self-contained: grading runs only the tagged cell
     assert exercise.check(namespace[exercise.function]).status == "not implemented"

@@ -62,8 +62,10 @@ def test_forward_kinematics_matches_franka_dh():
 
 def test_limits_actuators_and_inertias():
     plant, model = fixed_panda()
-    np.testing.assert_allclose(plant.GetPositionLowerLimits(), [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
-    np.testing.assert_allclose(plant.GetPositionUpperLimits(), [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+    np.testing.assert_allclose(plant.GetPositionLowerLimits(),
+                               [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+    np.testing.assert_allclose(plant.GetPositionUpperLimits(),
+                               [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
     np.testing.assert_allclose(plant.GetVelocityUpperLimits(), [2.175] * 4 + [2.61] * 3)
     np.testing.assert_allclose(plant.GetEffortUpperLimits(), [87.0] * 4 + [12.0] * 3)
     assert plant.num_actuators() == 7 and plant.num_positions() == 7  # fingers fixed

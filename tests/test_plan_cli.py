@@ -55,7 +55,8 @@ def test_refuses_to_overwrite_without_force(tmp_path, capsys):
 
 def test_failure_leaves_nothing(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
-    text = Path(QUICK).read_text().replace("footprint: {n_steps: 40}", "footprint: {n_steps: 40}\nmaps2: {max_iterations: 1}")
+    text = Path(QUICK).read_text().replace("footprint: {n_steps: 40}",
+                                           "footprint: {n_steps: 40}\nmaps2: {max_iterations: 1}")
     bad.write_text(text)
     out = tmp_path / "plan"
     assert main(["plan", str(bad), "--out", str(out)]) == 2

@@ -19,7 +19,8 @@ def test_paper_phi_parses_with_its_waypoints():
     phi = task_formula(s)
     assert len(conjuncts(phi)) == 7 and phi.horizon == 250
     wps = waypoints(phi)
-    assert [w.center for w in wps] == [(0, 8, 0.6), (8, -1, 0.6), (4, -4, 0.6), (-5, -8, 0.6), (-7, -1, 0.6), (0, 0, 0.6)]
+    assert [w.center for w in wps] == [(0, 8, 0.6), (8, -1, 0.6), (4, -4, 0.6), (-5, -8, 0.6), (-7, -1, 0.6),
+                                       (0, 0, 0.6)]
     assert [(w.a, w.b, w.always) for w in wps][-1] == (220, 230, False)
     assert all(p.radius == 0.25 for p in predicates(phi) if p.center is not None)
 
@@ -77,7 +78,8 @@ def test_check_reports_reach_predicates_under_any_operator(quick):
     s = _with_formula(quick, "(clearance >= 0.4) U[0, 18] (norm(p - [2.5, 0, 0.6]) <= eps)"
                              " | F[5, 15](norm(p - [1.5, 0, 0.6]) <= eps)")
     assert check_task(s)[0].startswith("task: 2 waypoints (0 required, 2 under '|')")
-    s = _with_formula(quick, "G[0, 20](clearance >= 0.4) & ((clearance >= 0.45) U[0, 18] (norm(p - [2.5, 0, 0.6]) <= eps))")
+    s = _with_formula(quick, "G[0, 20](clearance >= 0.4)"
+                             " & ((clearance >= 0.45) U[0, 18] (norm(p - [2.5, 0, 0.6]) <= eps))")
     assert check_task(s)[0].startswith("task: 1 waypoint (1 required)")
 
 

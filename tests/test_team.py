@@ -50,5 +50,6 @@ def test_weld_grasp_alternative_holds(quick):
 
 def test_object_weight_feedforward_removes_sag(quick):
     plain = simulate_hold(quick, 0.5)
-    ff = simulate_hold(dataclasses.replace(quick, controller=dataclasses.replace(quick.controller, object_weight_feedforward=True)), 0.5)
+    controller = dataclasses.replace(quick.controller, object_weight_feedforward=True)
+    ff = simulate_hold(dataclasses.replace(quick, controller=controller), 0.5)
     assert ff.object_drift_final_m < 0.3 * plain.object_drift_final_m

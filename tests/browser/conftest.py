@@ -54,7 +54,8 @@ class Lab:
 @pytest.fixture(scope="session")
 def browser():
     """A headless chromium (Debian's, never a Playwright download)."""
-    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed: run .ci/browser-setup.sh")
+    sync_api = pytest.importorskip("playwright.sync_api",
+                                   reason="playwright is not installed: run .ci/browser-setup.sh")
     if not os.access(CHROMIUM, os.X_OK):
         pytest.skip(f"{CHROMIUM} is missing: run .ci/browser-setup.sh (apt-get install chromium)")
     with sync_api.sync_playwright() as p:
@@ -82,7 +83,8 @@ def lab(tmp_path_factory, browser) -> Lab:
         path.write_text(json.dumps(value))
     config = tmp / "config"  # replaces ~/.jupyter; the venv's own config (extensions) still applies
     config.mkdir()
-    offline = {"news_url": None, "check_for_updates_class": "jupyterlab.NeverCheckForUpdate", "extension_manager": "readonly"}
+    offline = {"news_url": None, "check_for_updates_class": "jupyterlab.NeverCheckForUpdate",
+               "extension_manager": "readonly"}
     (config / "jupyter_lab_config.json").write_text(json.dumps({"LabApp": {"expose_app_in_browser": True, **offline}}))
     port, token = _free_port(), secrets.token_hex(16)
     env = os.environ | {

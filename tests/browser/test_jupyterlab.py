@@ -82,7 +82,8 @@ def test_notebook_runs_and_widget_responds(browser, lab, screenshots, notebook):
         if check.count():
             assert check.get_attribute("data-status") == "not implemented"  # the committed placeholder
 
-        movable = [(w, h) for w in page.locator(".widget-interact").all() for h in w.locator(".widget-slider .noUi-handle").all()
+        movable = [(w, h) for w in page.locator(".widget-interact").all()
+                   for h in w.locator(".widget-slider .noUi-handle").all()
                    if float(h.get_attribute("aria-valuenow")) < float(h.get_attribute("aria-valuemax"))]
         if not movable:
             return  # a notebook without a slider that can move: nothing to try
@@ -95,11 +96,14 @@ def test_notebook_runs_and_widget_responds(browser, lab, screenshots, notebook):
         handle.focus()
         handle.press("ArrowRight")
         page.wait_for_function(
-            "([el, old]) => el.getAttribute('aria-valuetext') !== old", arg=[handle.element_handle(), value_before], timeout=10_000
+            "([el, old]) => el.getAttribute('aria-valuetext') !== old",
+            arg=[handle.element_handle(), value_before],
+            timeout=10_000,
         )
         deadline = time.monotonic() + WIDGET_TIMEOUT_S
         while output.inner_html() == before or page.evaluate(JS_STATE)["kernel"] != "idle":
-            assert time.monotonic() < deadline, f"{notebook}: the widget's output did not change after moving the slider"
+            assert time.monotonic() < deadline, (
+                f"{notebook}: the widget's output did not change after moving the slider")
             time.sleep(0.5)
         time.sleep(1.0)  # let the new figure finish rendering
         interact.screenshot(path=screenshots / f"{stem}-widget-after.png")
