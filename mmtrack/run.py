@@ -112,15 +112,18 @@ def _json_default(o):
 
 def progress_bar(total: float, disable: bool = False, stream: TextIO | None = None):
     """Progress over simulated seconds with the real-time factor and the last IK solve time: a tqdm
-    bar on a terminal; on anything else (a log file, a pipe) one plain line every 10 % instead of
-    the bar's carriage-return frames. Returns (closable, update(t_sim, wall_s, last_step))."""
+    bar on a terminal, a progress widget in a notebook (given no `stream`); on anything else (a log
+    file, a pipe) one plain line every 10 % instead of the bar's carriage-return frames. Returns
+    (closable, update(t_sim, wall_s, last_step))."""
     from tqdm import tqdm
+    from tqdm.notebook import tqdm as tqdm_notebook
 
+    notebook = stream is None and "ipykernel" in sys.modules
     stream = sys.stderr if stream is None else stream
-    interactive = stream.isatty()
-    bar = tqdm(total=round(total, 1), unit="sim s", disable=disable or not interactive, dynamic_ncols=True,
-               mininterval=0.5, file=stream,
-               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}{postfix}]")
+    interactive = notebook or stream.isatty()
+    bar = (tqdm_notebook if notebook else tqdm)(
+        total=round(total, 1), unit="sim s", disable=disable or not interactive, dynamic_ncols=True, mininterval=0.5,
+        file=stream, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}{postfix}]")
     next_line = [0.1 * total]
 
     def update(t_sim: float, wall_s: float, step) -> None:
