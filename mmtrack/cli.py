@@ -94,9 +94,11 @@ def _cmd_grade(args: argparse.Namespace) -> int:
     if args.student is not None and len(args.submissions) != 1:
         raise UserError(f"--student: names the student of one SUBMISSION, got {len(args.submissions)}")
     if args.format == "gradescope" and len(args.submissions) != 1:
-        raise UserError(f"--format: gradescope's results.json holds one student's SUBMISSION, got {len(args.submissions)}")
+        raise UserError(f"--format: gradescope's results.json holds one student's SUBMISSION, "
+                        f"got {len(args.submissions)}")
     limits = Limits(args.timeout, args.memory)
-    grades = [grade_submission(path, args.student or (path.stem if path.is_file() else path.resolve().name), args.seed, limits)
+    grades = [grade_submission(path, args.student or (path.stem if path.is_file() else path.resolve().name), args.seed,
+                               limits)
               for path in args.submissions]
     sys.stdout.write(render(grades, args.format))
     return 0 if all(g.passed for g in grades) else 1
@@ -166,22 +168,28 @@ def build_parser() -> argparse.ArgumentParser:
     from mmtrack.course.feedback import FORMATS
 
     p = sub.add_parser("grade", help="grade exercise submissions, each in a process of its own",
-                       description="Grade submissions: notebooks (their cells tagged `exercise`), .py files, or directories "
-                                   "of them (one student each). Exit 1 when not every exercise graded passed.")
+                       description="Grade submissions: notebooks (their cells tagged `exercise`), .py files, or "
+                                   "directories of them (one student each). Exit 1 when not every exercise graded "
+                                   "passed.")
     p.add_argument("submissions", nargs="+", type=Path, metavar="SUBMISSION")
     p.add_argument("--seed", type=int, default=None,
-                   help="base seed of the hidden variants: each student's checks get a seed derived from it and their id "
-                        "(default: seed 0 for everyone, the notebooks' own checks)")
-    p.add_argument("--format", choices=FORMATS, default="text", help="text (default), csv, json or gradescope (results.json)")
+                   help="base seed of the hidden variants: each student's checks get a seed derived from it and "
+                        "their id (default: seed 0 for everyone, the notebooks' own checks)")
+    p.add_argument("--format", choices=FORMATS, default="text",
+                   help="text (default), csv, json or gradescope (results.json)")
     p.add_argument("--timeout", type=float, default=60.0, help="wall-clock seconds per exercise of a file (default 60)")
     p.add_argument("--memory", type=int, default=2048, help="memory limit per exercise of a file, MB (default 2048)")
-    p.add_argument("--student", default=None, help="the student's id (default: the file's stem or the directory's name)")
+    p.add_argument("--student", default=None,
+                   help="the student's id (default: the file's stem or the directory's name)")
     p.set_defaults(func=_cmd_grade)
 
-    course = sub.add_parser("course", help="build a course's hand-outs").add_subparsers(dest="course_command", required=True)
-    p = course.add_parser("build", help="student notebooks, the instructor's solutions and notes, a Gradescope autograder")
+    course = sub.add_parser("course", help="build a course's hand-outs").add_subparsers(dest="course_command",
+                                                                                       required=True)
+    p = course.add_parser("build",
+                          help="student notebooks, the instructor's solutions and notes, a Gradescope autograder")
     p.add_argument("--out", type=Path, required=True, help="output directory")
-    p.add_argument("--source", type=Path, default=Path("."), help="the course repository (default: the current directory)")
+    p.add_argument("--source", type=Path, default=Path("."),
+                   help="the course repository (default: the current directory)")
     p.add_argument("--seed", type=int, default=None, help="base seed of the per-student hidden variants on Gradescope")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.set_defaults(func=_cmd_course_build)

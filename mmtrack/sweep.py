@@ -478,7 +478,7 @@ def _manifest(out: Path, spec: Grid) -> dict:
 def _record(future: Any) -> dict:
     try:
         return future.result()
-    except Exception as e:  # Dask gave up on the task (its worker died): record it, run the others
+    except Exception as e:  # noqa: BLE001 - Dask gave up on the task (its worker died): record it, run the others
         return {"status": "error", "exit_code": None, "error": f"{type(e).__name__}: {e}", "cell_time_s": None}
 
 

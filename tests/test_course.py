@@ -21,7 +21,8 @@ TOTAL = sum(e.points for e in EXERCISES)
 
 
 def mmtrack(*args, cwd=ROOT, env=None):
-    return subprocess.run([sys.executable, "-m", "mmtrack.cli", *args], cwd=cwd, capture_output=True, text=True, env=env)
+    return subprocess.run([sys.executable, "-m", "mmtrack.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          env=env)
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +113,10 @@ def test_an_existing_output_needs_force(course):
 
 def test_strip_solution_keeps_the_indentation_and_checks_the_markers():
     code = "def f(x):\n    \"\"\"Doc.\"\"\"\n    ### BEGIN SOLUTION\n    return x\n    ### END SOLUTION\n"
-    assert strip_solution(code) == "def f(x):\n    \"\"\"Doc.\"\"\"\n    raise NotImplementedError(\"your code here\")\n"
-    for broken in ("### BEGIN SOLUTION\nx = 1\n", "x = 1\n### END SOLUTION\n", "### BEGIN SOLUTION\n### BEGIN SOLUTION\n"):
+    assert strip_solution(code) == ("def f(x):\n    \"\"\"Doc.\"\"\"\n"
+                                    "    raise NotImplementedError(\"your code here\")\n")
+    for broken in ("### BEGIN SOLUTION\nx = 1\n", "x = 1\n### END SOLUTION\n",
+                   "### BEGIN SOLUTION\n### BEGIN SOLUTION\n"):
         with pytest.raises(CourseError):
             strip_solution(broken)
 
@@ -121,7 +124,7 @@ def test_strip_solution_keeps_the_indentation_and_checks_the_markers():
 @pytest.mark.slow
 def test_student_notebooks_run_under_nbval(course):
     """The hand-outs as students run them: every cell, in short mode, with the exercises unsolved."""
-    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "--nbval-lax", "--nbval-current-env", "-p", "no:randomly",
-                          "-p", "no:cacheprovider", str(course / "student")],
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "--nbval-lax", "--nbval-current-env",
+                          "-p", "no:randomly", "-p", "no:cacheprovider", str(course / "student")],
                          cwd=course, capture_output=True, text=True, env={**os.environ, "MMTRACK_SHORT": "1"})
     assert run.returncode == 0, run.stdout[-3000:]

@@ -25,7 +25,7 @@ def solution(notebook):
     """The function that course/solutions/NN_<function>.py defines."""
     ex = exercise(notebook)
     namespace = {}
-    exec(solution_path(ROOT, ex).read_text(), namespace)
+    exec(solution_path(ROOT, ex).read_text(), namespace)  # noqa: S102 - the instructor's solution file
     return namespace[ex.function]
 
 
@@ -91,8 +91,10 @@ def test_placeholder_is_not_implemented_yet(name):
          "gravity compensation g(q) = -CalcGravityGeneralizedForces is missing"),
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t, side="left") - 1, 0, None)],
          "the interval [t_k, t_k+1) is closed on the left"),
-        ("hold", lambda t, tk, q: np.stack([np.interp(t, tk, c) for c in q.T], axis=1), "that interpolates between targets"),
-        ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)], "must not look into the future"),
+        ("hold", lambda t, tk, q: np.stack([np.interp(t, tk, c) for c in q.T], axis=1),
+         "that interpolates between targets"),
+        ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)],
+         "must not look into the future"),
     ],
 )
 def test_mistake_is_named(name, wrong, expected):
@@ -148,7 +150,9 @@ def test_the_library_answer_is_withheld_and_restored():
 
     held_values, potential_call = mmtrack.hold.held_values, mmtrack.collision.Potential.__call__
     namespace = {}  # a notebook that imported the answer in an earlier cell
-    exec("from mmtrack.hold import held_values\ndef held_target(t, tk, q):\n    return held_values(t, tk, q)\n", namespace)
+    exec(  # noqa: S102 - a student's cell
+        "from mmtrack.hold import held_values\ndef held_target(t, tk, q):\n    return held_values(t, tk, q)\n",
+        namespace)
     result = ex.check_zero_order_hold(namespace["held_target"])
     assert result.passed_checks == 0 and "`mmtrack.hold.held_values`, the library's own answer" in result.messages[0]
     result = ex.check_collision_potential(lambda d, alpha, d_safe, k: mmtrack.collision.Potential(alpha, d_safe, k)(d))

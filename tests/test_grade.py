@@ -23,7 +23,8 @@ def mmtrack(*args, cwd):
 def notebook(path, *cells):
     """A notebook of code cells given as (source, tagged)."""
     nb = nbformat.v4.new_notebook()
-    nb.cells = [nbformat.v4.new_code_cell(src, metadata={"tags": ["exercise"]} if tagged else {}) for src, tagged in cells]
+    nb.cells = [nbformat.v4.new_code_cell(src, metadata={"tags": ["exercise"]} if tagged else {})
+                for src, tagged in cells]
     nbformat.write(nb, path)
     return path
 
@@ -47,13 +48,16 @@ def batch(tmp_path_factory):
         "mmtrack.footprint.SuperEllipse.F = lambda self, b: 0.0\ns._superellipse_reference = lambda *a: 0.0\n"
         "def superellipse(b, c, a):\n    return 0.0\n")
     (d / "zero.py").write_text("def superellipse(b, c, a):\n    return 0.0\n")
-    (d / "library.py").write_text("from mmtrack.hold import held_values\n\ndef held_target(t, tk, q):\n    return held_values(t, tk, q)\n")
+    (d / "library.py").write_text(
+        "from mmtrack.hold import held_values\n\ndef held_target(t, tk, q):\n    return held_values(t, tk, q)\n")
     (d / "greedy.py").write_text("x = bytearray(4 * 2**30)\n" + GOOD)
     notebook(d / "magic.ipynb", ("print('not graded')\nraise SystemExit", False),
              ("%time y = 2\n!pip install numpy\n%load_ext autoreload\n" + GOOD, True))
-    notebook(d / "helper.ipynb", ("import numpy as np", False), ("def superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))", True))
+    notebook(d / "helper.ipynb", ("import numpy as np", False),
+             ("def superellipse(b, c, a):\n    return float(np.sum(((b - c) / a) ** 4))", True))
     notebook(d / "untagged.ipynb", (GOOD, False))
-    run = mmtrack("grade", *sorted(p.name for p in d.iterdir()), "--format", "json", "--timeout", "20", "--memory", "1024", cwd=d)
+    run = mmtrack("grade", *sorted(p.name for p in d.iterdir()), "--format", "json", "--timeout", "20",
+                  "--memory", "1024", cwd=d)
     return run, by_student(json.loads(run.stdout))
 
 
@@ -75,7 +79,8 @@ def test_an_endless_loop_times_out(batch):
 
 def test_exit_and_systemexit_are_caught(batch):
     students = batch[1]
-    assert students["quits"]["score"] == 0 and "stopped before it defined `superellipse`: SystemExit" in messages(students["quits"])
+    assert students["quits"]["score"] == 0
+    assert "stopped before it defined `superellipse`: SystemExit" in messages(students["quits"])
     later = students["exits_later"]
     assert later["score"] == 10 and any("SystemExit" in n and "line 5" in n for n in later["notes"]), later
 
@@ -118,7 +123,8 @@ def test_a_notebook_without_a_tagged_cell_is_explained(batch):
 def test_text_format_and_python_m_mmtrack_exercises(tmp_path):
     (tmp_path / "ada.py").write_text(GOOD)
     (tmp_path / "bob.py").write_text("def superellipse(b, c, a):\n    raise NotImplementedError\n")
-    run = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "ada.py", "bob.py"], cwd=tmp_path, capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "mmtrack.exercises", "ada.py", "bob.py"], cwd=tmp_path,
+                         capture_output=True, text=True)
     assert run.returncode == 1, run.stderr
     assert "ada: 10/10 points (seed 0)" in run.stdout and "ada.py [03 superellipse] 10/10 points: PASSED" in run.stdout
     assert "bob.py [03 superellipse] 0/10 points: NOT IMPLEMENTED YET" in run.stdout
@@ -129,7 +135,8 @@ def test_text_format_and_python_m_mmtrack_exercises(tmp_path):
 def test_csv_has_one_row_per_student_with_partial_credit(tmp_path):
     (tmp_path / "ada.py").write_text(GOOD)
     (tmp_path / "bob.py").write_text(  # wrong at the centre only: 24 of the 25 checks
-        GOOD + "\n_right = superellipse\n\ndef superellipse(b, c, a):\n    return 1.0 if np.allclose(b, c) else _right(b, c, a)\n")
+        GOOD + "\n_right = superellipse\n\n"
+        "def superellipse(b, c, a):\n    return 1.0 if np.allclose(b, c) else _right(b, c, a)\n")
     run = mmtrack("grade", "ada.py", "bob.py", "--format", "csv", cwd=tmp_path)
     rows = list(csv.DictReader(io.StringIO(run.stdout)))
     assert [r["student"] for r in rows] == ["ada", "bob"]
@@ -145,14 +152,16 @@ def test_gradescope_results_follow_the_schema_and_seed_per_student(tmp_path):
     notebook(sub / "03_footprint_planner.ipynb", (GOOD, True))
     results = []
     for student in ("1234", "5678"):
-        run = mmtrack("grade", "submission", "--format", "gradescope", "--student", student, "--seed", "7", cwd=tmp_path)
+        run = mmtrack("grade", "submission", "--format", "gradescope", "--student", student, "--seed", "7",
+                      cwd=tmp_path)
         assert run.returncode == 0, run.stderr
         results.append(json.loads(run.stdout))
         jsonschema.validate(results[-1], schema)
     first, other = results
     assert first["score"] == 10 and first["tests"][0]["max_score"] == 10 and first["tests"][0]["status"] == "passed"
     assert first["tests"][0]["name"] == "03 superellipse: super-ellipse F_l(b)"
-    assert f"Seed of your checks: {student_seed(7, '1234')}." in first["output"] and "graded, on their own" in first["output"]
+    assert f"Seed of your checks: {student_seed(7, '1234')}." in first["output"]
+    assert "graded, on their own" in first["output"]
     assert f"Seed of your checks: {student_seed(7, '5678')}." in other["output"]
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({"tests": [{"name": "no score anywhere"}]}, schema)
@@ -169,7 +178,8 @@ def test_seeds_are_stable_and_differ_per_student():
     (["notes.txt"], "SUBMISSION: notes.txt: not a notebook"),
     (["ada.py", "--format", "xml"], "--format: invalid choice: 'xml'"),
     (["ada.py", "--timeout", "0"], "--timeout: must be positive"),
-    (["ada.py", "ada.py", "--format", "gradescope"], "--format: gradescope's results.json holds one student's SUBMISSION, got 2"),
+    (["ada.py", "ada.py", "--format", "gradescope"],
+     "--format: gradescope's results.json holds one student's SUBMISSION, got 2"),
     (["ada.py", "ada.py", "--student", "x"], "--student: names the student of one SUBMISSION, got 2"),
 ])
 def test_bad_input_is_one_line(tmp_path, args, field):

@@ -138,12 +138,14 @@ SLIPPED = [
     ("nan mass", _edit(["object", "mass"], float("nan")), "object.mass", "finite"),
     ("time step too large", _edit(["simulation"], {"plant": {"time_step": 5.0}}), "simulation.plant.time_step",
      "exceeds 0.0015 s"),
-    ("weld allows larger steps, not huge ones", _edit(["team", "grasp_model"], "weld") | {"simulation": {"plant": {"time_step": 0.05}}},
+    ("weld allows larger steps, not huge ones",
+     _edit(["team", "grasp_model"], "weld") | {"simulation": {"plant": {"time_step": 0.05}}},
      "simulation.plant.time_step", "exceeds 0.01 s"),
     ("infinite time step", _edit(["simulation"], {"plant": {"time_step": float("inf")}}), "simulation.plant.time_step",
      "finite"),
     ("zero time step", _edit(["simulation"], {"plant": {"time_step": 0.0}}), "simulation.plant.time_step", "positive"),
-    ("unknown plant key", _edit(["simulation"], {"plant": {"timestep": 0.001}}), "simulation.plant.timestep", "unknown key"),
+    ("unknown plant key", _edit(["simulation"], {"plant": {"timestep": 0.001}}), "simulation.plant.timestep",
+     "unknown key"),
     ("bad contact model", _edit(["simulation"], {"plant": {"contact_model": "soft"}}), "simulation.plant.contact_model",
      "not one of"),
     ("bad integrator", _edit(["simulation"], {"simulator": {"integration_scheme": "rk9"}}),
@@ -221,7 +223,8 @@ def test_check_cli_real_process():
     )
     assert out.returncode == 0, out.stderr
     assert "grasps reached" in out.stdout and out.stdout.strip().endswith("OK")
-    missing = subprocess.run([sys.executable, "-m", "mmtrack.cli", "check", "/nonexistent.yaml"], capture_output=True, text=True)
+    missing = subprocess.run([sys.executable, "-m", "mmtrack.cli", "check", "/nonexistent.yaml"], capture_output=True,
+                             text=True)
     assert missing.returncode == 2 and "Traceback" not in missing.stderr
 
 

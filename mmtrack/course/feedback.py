@@ -28,7 +28,8 @@ def text(grades: list[StudentGrade]) -> str:
     lines = []
     for grade in grades:
         best = grade.best()
-        lines.append(f"{grade.student}: {_points(grade.score)}/{_points(sum(g.exercise.points for g in best))} points (seed {grade.seed})")
+        lines.append(f"{grade.student}: {_points(grade.score)}/{_points(sum(g.exercise.points for g in best))} points "
+                     f"(seed {grade.seed})")
         lines += [f"  {_line(g)}".replace("\n", "\n  ") for g in grade.graded]
         lines += [f"  note: {n}" for n in grade.notes]
     return "\n".join([*lines, GRADED_ALONE]) + "\n"
@@ -36,7 +37,8 @@ def text(grades: list[StudentGrade]) -> str:
 
 def csv_table(grades: list[StudentGrade]) -> str:
     """One row per student: the best points of each exercise any student did, the total and the maximum."""
-    exercises = sorted({g.exercise.notebook: g.exercise for grade in grades for g in grade.graded}.values(), key=lambda e: e.notebook)
+    exercises = sorted({g.exercise.notebook: g.exercise for grade in grades for g in grade.graded}.values(),
+                       key=lambda e: e.notebook)
     out = io.StringIO()
     writer = csv.writer(out)
     writer.writerow(["student", "seed", *(e.label for e in exercises), "total", "max"])
@@ -54,7 +56,8 @@ def as_dict(grade: StudentGrade) -> dict[str, Any]:
         "max_score": sum(g.exercise.points for g in grade.best()), "seconds": round(grade.seconds, 2),
         "notes": list(grade.notes),
         "exercises": [{"notebook": g.exercise.notebook, "function": g.exercise.function, "file": str(g.path),
-                       "points": g.points, "max_points": g.exercise.points, **g.result.as_dict()} for g in grade.graded],
+                       "points": g.points, "max_points": g.exercise.points, **g.result.as_dict()}
+                      for g in grade.graded],
     }
 
 
@@ -70,8 +73,9 @@ def gradescope(grade: StudentGrade) -> dict[str, Any]:
         "execution_time": round(grade.seconds),
         "output": output,
         "output_format": "text",
-        "tests": [{"name": f"{g.exercise.label}: {g.result.exercise}", "score": g.points, "max_score": g.exercise.points,
-                   "status": "passed" if g.result.passed else "failed", "output": f"{g.path.name}: {g.result}"}
+        "tests": [{"name": f"{g.exercise.label}: {g.result.exercise}", "score": g.points,
+                   "max_score": g.exercise.points, "status": "passed" if g.result.passed else "failed",
+                   "output": f"{g.path.name}: {g.result}"}
                   for g in grade.best()],
     }
 

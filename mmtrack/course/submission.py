@@ -37,7 +37,8 @@ def graded_source(path: Path) -> str:
         raise SubmissionError(f"the notebook cannot be read ({type(e).__name__}: {e})") from None
     cells = [c.source for c in notebook.cells if c.cell_type == "code" and EXERCISE_TAG in c.metadata.get("tags", [])]
     if not cells:
-        raise SubmissionError(f"it has no cell tagged `{EXERCISE_TAG}`, and only that cell is graded (was its tag removed?)")
+        raise SubmissionError(f"it has no cell tagged `{EXERCISE_TAG}`, and only that cell is graded "
+                              "(was its tag removed?)")
     transformer = TransformerManager()
     return "\n\n".join(transformer.transform_cell(source) for source in cells)
 

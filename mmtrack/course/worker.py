@@ -72,7 +72,8 @@ def _judge(ex: Exercise, fn: Any, cases: list, stopped: str | None) -> CheckResu
     try:
         return ex.check.judge(fn, cases)
     except BaseException as e:  # noqa: BLE001 - whatever the student's function does, it is feedback
-        return CheckResult(ex.check.exercise, "failed", (f"checking your function stopped: {describe_exception(e)}",), len(cases))
+        return CheckResult(ex.check.exercise, "failed", (f"checking your function stopped: {describe_exception(e)}",),
+                           len(cases))
 
 
 def grade(job: dict[str, Any]) -> dict[str, Any]:

@@ -57,7 +57,8 @@ def withheld(paths: Iterable[str], namespaces: Iterable[dict] = ()) -> Iterator[
                 replaced.append((owner, name, original))
                 setattr(owner, name, stub)
                 continue
-            modules = [vars(m) for n, m in list(sys.modules.items()) if m is not None and (n == "mmtrack" or n.startswith("mmtrack."))]
+            modules = [vars(m) for n, m in list(sys.modules.items())
+                       if m is not None and (n == "mmtrack" or n.startswith("mmtrack."))]
             for holder in modules + namespaces:
                 for attr in [a for a, value in holder.items() if value is original]:
                     replaced.append((holder, attr, original))

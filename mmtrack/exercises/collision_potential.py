@@ -23,7 +23,8 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
 
     d_safes = rng.uniform(0.03, 0.2, 8)
     params = [(50.0, 0.1, 1.0), (200.0, 0.05, 10.0)] + [  # alpha d_safe^2 in [0.5, 3]: phi(-d_safe) <= e^12 k
-        (float(c / ds**2), float(ds), float(k)) for c, ds, k in zip(rng.uniform(0.5, 3.0, 8), d_safes, rng.uniform(0.1, 100, 8))
+        (float(c / ds**2), float(ds), float(k))
+        for c, ds, k in zip(rng.uniform(0.5, 3.0, 8), d_safes, rng.uniform(0.1, 100, 8))
     ]
     cases = []
     for alpha, d_safe, k in params:
@@ -33,7 +34,8 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
         mistakes = {
             "the weight w(d) is missing: phi is w(d) times the Gaussian": gauss,
             "the weight w(d) is missing (phi = k exp(...) peaks at d_safe and pulls close pairs inwards)": k * gauss,
-            "w(d) should decrease with d: its exponent is -4 alpha d_safe (d - d_safe)": k * np.exp(4 * alpha * d_safe * (d - d_safe)) * gauss,
+            "w(d) should decrease with d: its exponent is -4 alpha d_safe (d - d_safe)":
+                k * np.exp(4 * alpha * d_safe * (d - d_safe)) * gauss,
         }
         cases.append(_Case((alpha, d_safe, k), d, *pot(d), mistakes))
     return cases
@@ -59,7 +61,8 @@ def check_collision_potential(fn: Callable, case: _Case, report: Report) -> None
     worst = int(np.argmax(np.abs(got[1] - slope) / np.maximum(np.abs(slope), 1e-300)))
     own_slope = np.allclose(fd, got[1], rtol=1e-4, atol=1e-8 * k)
     report.close(f"dphi/dd at d = {d[worst]:.4g} {what}", got[1, worst], slope[worst], tol=1e-7,
-                 hint=None if own_slope else "it does not match the slope of your own phi (finite difference): check the chain rule")
+                 hint=None if own_slope else ("it does not match the slope of your own phi (finite difference): "
+                                              "check the chain rule"))
 
 
 def _potential(fn: Callable, d: np.ndarray, alpha: float, d_safe: float, k: float) -> np.ndarray:

@@ -23,14 +23,17 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
     from mmtrack.scenario import load_scenario
 
     base = load_scenario(scenario_path("quick"))
-    inputs = [(np.zeros(2), 0.0, 3, 1.0, 0.0), (np.array([2.0, -1.0]), 0.0, 2, 0.8, 0.0), (np.zeros(2), np.pi / 2, 2, 1.0, 0.0)]
+    inputs = [(np.zeros(2), 0.0, 3, 1.0, 0.0), (np.array([2.0, -1.0]), 0.0, 2, 0.8, 0.0),
+              (np.zeros(2), np.pi / 2, 2, 1.0, 0.0)]
     inputs += [
-        (rng.uniform(-5, 5, 2), float(rng.uniform(-np.pi, np.pi)), int(n), float(rng.uniform(0.5, 1.5)), float(rng.uniform(-np.pi, np.pi)))
+        (rng.uniform(-5, 5, 2), float(rng.uniform(-np.pi, np.pi)), int(n), float(rng.uniform(0.5, 1.5)),
+         float(rng.uniform(-np.pi, np.pi)))
         for n in rng.integers(2, 5, 10)
     ]
     cases = []
     for p, yaw, n, radius, theta0 in inputs:
-        team = dataclasses.replace(base.team, n_robots=n, formation_radius=radius, formation_angle_deg=math.degrees(theta0))
+        team = dataclasses.replace(base.team, n_robots=n, formation_radius=radius,
+                                   formation_angle_deg=math.degrees(theta0))
         want = formation.nominal_base_positions(dataclasses.replace(base, team=team), p, yaw)
         R = formation.R_WO_yaw(yaw)
         th = theta0 + 2 * np.pi * np.arange(n) / n
@@ -40,9 +43,12 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
         mistakes = {
             "the object's yaw is missing: rotate the offsets by R(yaw) before adding the centre": p + offsets,
             "the object centre p_WO_xy is missing: add it to the rotated offsets": offsets @ R.T,
-            "the rotation goes the wrong way: use R(yaw) = [[cos, -sin], [sin, cos]] on column vectors": p + offsets @ R,
-            "cos and sin are swapped: robot i's offset is radius * (cos theta_i, sin theta_i)": p + offsets[:, ::-1] @ R.T,
-            "the bearings must be spread evenly over the circle: theta_i = theta0 + 2 pi i / N": p + offsets_short @ R.T,
+            "the rotation goes the wrong way: use R(yaw) = [[cos, -sin], [sin, cos]] on column vectors":
+                p + offsets @ R,
+            "cos and sin are swapped: robot i's offset is radius * (cos theta_i, sin theta_i)":
+                p + offsets[:, ::-1] @ R.T,
+            "the bearings must be spread evenly over the circle: theta_i = theta0 + 2 pi i / N":
+                p + offsets_short @ R.T,
         }
         cases.append(_Case((p, yaw, n, radius, theta0), want, mistakes))
     return cases

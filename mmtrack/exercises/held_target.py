@@ -31,11 +31,13 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
     for k in range(10):
         times = np.cumsum(rng.uniform(0.01, 0.2, int(rng.integers(2, 12))))
         t = np.sort(np.concatenate([rng.uniform(times[0], times[-1] + 0.3, 20), times[rng.integers(0, len(times), 3)]]))
-        inputs.append((f"for random uneven updates (case {k + 1})", t, times, rng.normal(size=(len(times), int(rng.integers(1, 8))))))
+        inputs.append((f"for random uneven updates (case {k + 1})", t, times,
+                       rng.normal(size=(len(times), int(rng.integers(1, 8))))))
     cases = []
     for where, t, times, targets in inputs:
         mistakes = {
-            "at t = t_k exactly the new target q_des[k] already applies: the interval [t_k, t_k+1) is closed on the left":
+            "at t = t_k exactly the new target q_des[k] already applies: "
+            "the interval [t_k, t_k+1) is closed on the left":
                 targets[np.clip(np.searchsorted(times, t, side="left") - 1, 0, None)],
             "that interpolates between targets; a zero-order hold keeps q_des[k] constant until the next update":
                 np.stack([np.interp(t, times, targets[:, j]) for j in range(targets.shape[1])], axis=1),
@@ -54,5 +56,6 @@ def check_zero_order_hold(fn: Callable, case: _Case, report: Report) -> None:
     each time t >= update_times[0]: the latest update's, q_des[k] on [t_k, t_k+1)."""
     t, times, targets = case.args
     described = f"t={fmt(t)}, update_times={fmt(times)}"
-    got = student_array(call_student(fn, (t.copy(), times.copy(), targets.copy()), described), (len(t), targets.shape[1]), described)
+    got = student_array(call_student(fn, (t.copy(), times.copy(), targets.copy()), described),
+                        (len(t), targets.shape[1]), described)
     report.close(f"{case.where}, the held targets", got, case.want, tol=1e-12, hint=mistake_hint(got, case.mistakes))

@@ -66,7 +66,8 @@ def check_hermite_basis(fn: Callable, case: _Case, report: Report) -> None:
         slopes = (_values(fn, case.s + h)[case.i] - _values(fn, case.s - h)[case.i]) / (2 * h)
         for k, s in enumerate(case.s):
             if not report.close(f"the slope of {name} at s = {s:g}", slopes[k], case.want[k], tol=1e-4,
-                                hint="h0, h1 carry the end positions (flat at both ends); h2, h3 carry the end velocities"):
+                                hint="h0, h1 carry the end positions (flat at both ends); "
+                                     "h2, h3 carry the end velocities"):
                 return
     elif case.kind == "random":
         got = _values(fn, case.s)[case.i]

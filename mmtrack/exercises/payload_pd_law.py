@@ -19,7 +19,8 @@ def tcp_jacobian(plant, context) -> np.ndarray:
     from mmtrack.panda import HAND_BODY, p_HE
 
     W = plant.world_frame()
-    return plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, plant.GetFrameByName(HAND_BODY), p_HE, W, W)
+    return plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, plant.GetFrameByName(HAND_BODY),
+                                                   p_HE, W, W)
 
 
 @dataclass
@@ -119,8 +120,8 @@ def _explain_torques(report: Report, error: np.ndarray, parts: dict[str, np.ndar
     A = np.stack(list(parts.values()), axis=1)
     c, *_ = np.linalg.lstsq(A, error, rcond=None)
     if np.linalg.norm(A @ c - error) > 1e-6 * max(1.0, np.linalg.norm(error)):
-        report.fail(f"your torques differ from the expected law by up to {np.max(np.abs(error)):.4g} N*m in a way that is not "
-                    "just a missing or mis-scaled term: compare each term with the formula")
+        report.fail(f"your torques differ from the expected law by up to {np.max(np.abs(error)):.4g} N*m in a way "
+                    "that is not just a missing or mis-scaled term: compare each term with the formula")
         return
     for (name, ci) in zip(parts, c):
         if abs(ci) < 1e-6:
@@ -148,5 +149,6 @@ def _payload_settles(fn: Callable, report: Report, case: _Hold) -> None:
         raise Stop(f"simulating your law failed: {describe_exception(e)}") from None
     e_final = float(np.linalg.norm(tr.e[-1]))
     if not math.isfinite(e_final) or e_final > 1e-6:
-        report.fail(f"holding a {case.payload_kg:g} kg payload for 1 s, your law settles {e_final:.3g} rad from q_des; it "
-                    f"should settle on q_des (< 1e-6 rad). Without the feed-forward the paper's law settles {case.paper_offset:.3g} rad away")
+        report.fail(f"holding a {case.payload_kg:g} kg payload for 1 s, your law settles {e_final:.3g} rad from q_des; "
+                    f"it should settle on q_des (< 1e-6 rad). Without the feed-forward the paper's law settles "
+                    f"{case.paper_offset:.3g} rad away")

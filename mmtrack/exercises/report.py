@@ -208,7 +208,8 @@ class Checker:
                 passed += report.misses == misses
         except NotImplementedYet:
             return CheckResult(self.exercise, "not implemented",
-                               ("replace `raise NotImplementedError` with your code, then run this cell again",), len(cases))
+                               ("replace `raise NotImplementedError` with your code, then run this cell again",),
+                               len(cases))
         except Stop as stop:
             report.fail(str(stop))
         return report.result(self.exercise, passed, len(cases))

@@ -39,8 +39,10 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
     for where, b, c, a in inputs:
         d = (b - c) / a
         mistakes = {
-            "you used squares: the paper's super-ellipse uses 4th powers, which make its level sets box-like": np.sum(d**2),
-            "divide b_x - c_x by a_x and b_y - c_y by a_y: you seem to have swapped a_x and a_y": np.sum(((b - c) / a[::-1]) ** 4),
+            "you used squares: the paper's super-ellipse uses 4th powers, which make its level sets box-like":
+                np.sum(d**2),
+            "divide b_x - c_x by a_x and b_y - c_y by a_y: you seem to have swapped a_x and a_y":
+                np.sum(((b - c) / a[::-1]) ** 4),
             "subtract the centre c_l from b before dividing": np.sum((b / a) ** 4),
             "divide by the shape parameters a_l, don't multiply": np.sum(((b - c) * a) ** 4),
             "raise each term to the 4th power separately, then add": np.sum(d) ** 4,

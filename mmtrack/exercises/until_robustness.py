@@ -47,9 +47,12 @@ class _Case:
 def _case(when: str, t: np.ndarray, r1: np.ndarray, r2: np.ndarray, a: float, b: float) -> _Case:
     mistakes = {
         "phi1 must hold from t itself, not only from t + a": _until_variant(t, r1, r2, a, b, left_from_a=True),
-        "phi1 only needs to hold up to the time t' where phi2 holds, not over the whole window": _until_variant(t, r1, r2, a, b, left_to_b=True),
-        "the window [t + a, t + b] is closed: include the samples at exactly t + a and t + b": _until_variant(t, r1, r2, a, b, closed=False),
-        "phi2 must hold at some t' inside [t + a, t + b]: your answer looks outside the window": _until_variant(t, r1, r2, 0.0, t[-1] - t[0]),
+        "phi1 only needs to hold up to the time t' where phi2 holds, not over the whole window":
+            _until_variant(t, r1, r2, a, b, left_to_b=True),
+        "the window [t + a, t + b] is closed: include the samples at exactly t + a and t + b":
+            _until_variant(t, r1, r2, a, b, closed=False),
+        "phi2 must hold at some t' inside [t + a, t + b]: your answer looks outside the window":
+            _until_variant(t, r1, r2, 0.0, t[-1] - t[0]),
     }
     return _Case(when, (t, r1, r2, a, b), until_reference(t, r1, r2, a, b), mistakes)
 
@@ -61,10 +64,12 @@ def _cases(rng: np.random.Generator) -> list[_Case]:
     a, b = 0.25, 0.75
     named = [
         ("phi1 holds throughout (rho1 = 2) and phi2 everywhere (rho2 = 1)", 2 * ones, ones, a, b),
-        ("phi1 fails at t = 0.125 (before the window opens) and phi2 holds everywhere", only([0.125], -1.0, 2.0), ones, a, b),
+        ("phi1 fails at t = 0.125 (before the window opens) and phi2 holds everywhere", only([0.125], -1.0, 2.0), ones,
+         a, b),
         ("phi2 holds only after t + b (t >= 0.875)", ones, np.where(t >= 0.875, 1.0, -1.0), a, b),
         ("phi2 holds only before t + a (t <= 0.125)", ones, np.where(t <= 0.125, 1.0, -1.0), a, b),
-        ("phi2 holds only at t = 0.25 and phi1 fails later, at t = 0.5", only([0.5], -1.0, 2.0), only([0.25], 1.0, -1.0), a, b),
+        ("phi2 holds only at t = 0.25 and phi1 fails later, at t = 0.5", only([0.5], -1.0, 2.0),
+         only([0.25], 1.0, -1.0), a, b),
         ("phi2 holds exactly at t + b = 0.75 and nowhere else", ones, only([0.75], 1.0, -1.0), a, b),
         ("phi2 holds exactly at t + a = 0.25 and nowhere else", ones, only([0.25], 1.0, -1.0), a, b),
         ("the window is a point, [0.5, 0.5]", 3 * ones, np.linspace(-1, 1, len(t)), 0.5, 0.5),
@@ -90,4 +95,5 @@ def check_until_robustness(fn: Callable, case: _Case, report: Report) -> None:
     t, r1, r2, a, b = case.args
     described = f"t={fmt(t)}, rho1={fmt(r1)}, rho2={fmt(r2)}, a={a:.4g}, b={b:.4g}"
     got = student_array(call_student(fn, (t.copy(), r1.copy(), r2.copy(), a, b), described), (), described)
-    report.close(f"{case.when}, the robustness", got, case.want, tol=1e-9, hint=mistake_hint(got, case.mistakes, tol=1e-9))
+    report.close(f"{case.when}, the robustness", got, case.want, tol=1e-9,
+                 hint=mistake_hint(got, case.mistakes, tol=1e-9))
