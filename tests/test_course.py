@@ -71,6 +71,8 @@ def test_no_solution_reaches_the_students(course):
     for path in (course / "student").iterdir():
         nb = nbformat.read(path, as_version=4)
         assert all(c.get("outputs", []) == [] for c in nb.cells)
+        if not any(EXERCISE_TAG in c.metadata.get("tags", []) for c in nb.cells):
+            continue  # a notebook without an exercise (07_studies)
         assert tagged(path) == tagged(ROOT / "notebooks" / path.name)  # the placeholder, as committed
         assert not any(line in path.read_text() for line in answers), path
     bundle = course / "autograder"

@@ -110,9 +110,9 @@ def test_timed_out_cell_is_killed_and_recorded(tmp_path):
     ({"product": {"teamx.n_robots": [2]}}, "grid.product.teamx.n_robots: teamx: unknown key"),
     ({"product": {"ik.max_iterations": [10, "ten"]}},
      "grid.product.ik.max_iterations[1]: Input should be a valid integer, unable to parse string as an integer"),
-    ({"product": {"simulation.plant.time_step": [0.002, -1]}},
+    ({"product": {"simulation.plant.time_step": [0.0012, -1]}},
      "grid.product.simulation.plant.time_step[1]: must be positive (the bushing or weld grasp needs a discrete plant)"),
-    ({"product": {"simulation.plant.time_stepp": [0.002]}},
+    ({"product": {"simulation.plant.time_stepp": [0.0012]}},
      "grid.product.simulation.plant.time_stepp: unknown key (a MultibodyPlantConfig has time_step,"),
     ({"product": {"object.size": [[0.2, 0.2, 0.1]]}},
      "grid.product.object.size[0]: team.grasp_radius: grasp points lie outside the object's top face"),
@@ -162,13 +162,13 @@ def test_grid_and_folder_errors(tmp_path, capsys):
 
 
 def test_cells_resolve_scenario_paths_including_drake_configs():
-    grid = load_grid({"product": {"team.n_robots": [2, 3], "simulation.plant.time_step": [0.002]},
+    grid = load_grid({"product": {"team.n_robots": [2, 3], "simulation.plant.time_step": [0.0012]},
                       "cells": [{"ik.max_iterations": 20, "controller.kp_arm": (1e3,) * 7}]}, QUICK)
-    assert [c.params for c in grid.cells[:2]] == [{"team.n_robots": n, "simulation.plant.time_step": 0.002}
+    assert [c.params for c in grid.cells[:2]] == [{"team.n_robots": n, "simulation.plant.time_step": 0.0012}
                                                   for n in (2, 3)]
     assert grid.paths == ["team.n_robots", "simulation.plant.time_step", "ik.max_iterations", "controller.kp_arm"]
     s = scenario_from_dict(grid.cells[1].scenario)
-    assert s.team.n_robots == 3 and s.simulation.plant.time_step == 0.002
+    assert s.team.n_robots == 3 and s.simulation.plant.time_step == 0.0012
     assert s.simulation.plant.discrete_contact_approximation == "sap"  # Drake's loader kept the other defaults
     s = scenario_from_dict(grid.cells[2].scenario)
     assert s.ik.max_iterations == 20 and s.controller.kp_arm == (1e3,) * 7 and s.team.n_robots == 3
