@@ -33,8 +33,8 @@ def course(tmp_path_factory):
 
 
 def tagged(path):
-    (cell,) = [c for c in nbformat.read(path, as_version=4).cells if EXERCISE_TAG in c.metadata.get("tags", [])]
-    return cell.source
+    """The notebook's exercise cells' code, in order."""
+    return [c.source for c in nbformat.read(path, as_version=4).cells if EXERCISE_TAG in c.metadata.get("tags", [])]
 
 
 def test_layout(course):
@@ -75,7 +75,7 @@ def test_no_solution_reaches_the_students(course):
     bundle = course / "autograder"
     assert not (bundle / "mmtrack" / "course").exists()
     assert not any(p.name == s.name for p in bundle.rglob("*.py") for s in solutions)
-    assert tagged(course / "instructor" / "notebooks" / "03_footprint_planner.ipynb") == (
+    assert tagged(course / "instructor" / "notebooks" / "03_footprint_planner.ipynb")[0] == (
         (ROOT / "course" / "solutions" / "03_superellipse.py").read_text().rstrip("\n"))
 
 

@@ -21,16 +21,17 @@ def placeholder(*args):
 # ------------------------------------------- the instructor's solutions (course/solutions) and mistakes
 
 
-def solution(notebook):
+def solution(function):
     """The function that course/solutions/NN_<function>.py defines."""
-    ex = exercise(notebook)
+    ex = exercise(function)
     namespace = {}
     exec(solution_path(ROOT, ex).read_text(), namespace)
     return namespace[ex.function]
 
 
 formation_bases, until_robustness, hermite_basis, superellipse, collision_potential, payload_pd_law, held_target = (
-    solution(e.notebook) for e in EXERCISES
+    solution(f) for f in ("formation_bases", "until_robustness", "hermite_basis", "superellipse", "collision_potential",
+                          "payload_pd_law", "held_target")
 )
 
 
@@ -53,7 +54,15 @@ CASES = {
     "potential": (ex.check_collision_potential, collision_potential),
     "pd": (ex.check_pd_law, payload_pd_law),
     "hold": (ex.check_zero_order_hold, held_target),
+    "object cost": (ex.check_object_cost, solution("object_cost")),
 }
+object_cost = CASES["object cost"][1]
+
+
+def test_every_exercise_has_its_cases():
+    """Each registered exercise (but the one graded by closed-loop physics) is tested here."""
+    tested = {check for check, _ in CASES.values()}
+    assert {e.check for e in EXERCISES if e.timeout_s is None} <= tested
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -93,6 +102,13 @@ def test_placeholder_is_not_implemented_yet(name):
          "the interval [t_k, t_k+1) is closed on the left"),
         ("hold", lambda t, tk, q: np.stack([np.interp(t, tk, c) for c in q.T], axis=1), "that interpolates between targets"),
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)], "must not look into the future"),
+        ("object cost", lambda *a: (object_cost(*a)[0], object_cost(*a)[1] / 2), "lacks the factor 2"),
+        ("object cost", lambda *a: (object_cost(*a)[0], -object_cost(*a)[1]), "the gradient points the wrong way"),
+        ("object cost", lambda x, c, J, w: object_cost(x, c, J, 1.0), "the weight w_o is missing"),
+        ("object cost", lambda x, c, J, w: (w * np.linalg.norm(c - x, axis=1).sum(), object_cost(x, c, J, w)[1]),
+         "not their squares"),
+        ("object cost", lambda x, c, J, w: (object_cost(x, c, J, w)[0], 1.1 * object_cost(x, c, J, w)[1]),
+         "slope of your own cost"),
     ],
 )
 def test_mistake_is_named(name, wrong, expected):

@@ -72,31 +72,44 @@ def test_checks_its_own_numbers(nb):
 
 
 @pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.name)
-def test_ends_with_its_exercise(nb):
-    """Last three cells: '## Exercise' markdown (saying that the cell is graded on its own), the
-    student's cell (tag `exercise`, self-contained) defining the function as a placeholder: the
-    instructor's solution in course/solutions with its answer stripped, and the checker's call."""
-    exercise = next((e for e in EXERCISES if e.notebook == nb.name[:2]), None)
-    if exercise is None:
+def test_ends_with_its_exercises(nb):
+    """The notebook ends with its exercises, in registry order, three cells each: '## Exercise'
+    markdown (saying that the cell is graded on its own), the student's cell (tag `exercise`,
+    self-contained) defining the function as a placeholder: the instructor's solution in
+    course/solutions with its answer stripped, and the checker's call."""
+    exercises = [e for e in EXERCISES if e.notebook == nb.name[:2]]
+    if not exercises:
         pytest.skip(f"no exercise is registered for stage {nb.name[:2]} in mmtrack.exercises")
     cs = cells(nb)
     tagged = [c for c in cs if EXERCISE_TAG in c["metadata"].get("tags", [])]
-    assert tagged, f"{nb.name} lost its exercise: append the {exercise.function} cells (see docs/instructors.md)"
-    text, student, call = cs[-3:]
-    assert text["cell_type"] == "markdown" and "".join(text["source"]).startswith("## Exercise")
-    assert "graded on its own" in "".join(text["source"])
-    assert tagged == [student], "exactly one cell tagged 'exercise', the second last"
-    src = "".join(student["source"])
-    assert src == strip_solution(solution_path(ROOT, exercise).read_text()).rstrip("\n"), (
-        f"the exercise cell is {solution_path(ROOT, exercise).name} with its answer stripped"
-    )
-    (fn,) = [n for n in ast.parse(src).body if isinstance(n, ast.FunctionDef) and n.name == exercise.function]
-    body = fn.body[1:] if isinstance(fn.body[0], ast.Expr) and isinstance(fn.body[0].value, ast.Constant) else fn.body
-    assert len(body) == 1 and isinstance(body[0], ast.Raise) and "NotImplementedError" in ast.unparse(body[0]), (
-        "the committed exercise is a placeholder: docstring + raise NotImplementedError"
-    )
-    name = exercise.check.__name__
-    assert "".join(call["source"]).strip() == f"from mmtrack.exercises import {name}\n{name}({exercise.function})"
-    namespace = {}
-    exec(src, namespace)  # noqa: S102 - the notebook's own cell; self-contained: grading runs only the tagged cell
-    assert exercise.check(namespace[exercise.function]).status == "not implemented"
+    assert tagged, f"{nb.name} lost its exercises: append the {exercises[0].function} cells (see docs/instructors.md)"
+    ending = cs[len(cs) - 3 * len(exercises):]
+    assert tagged == ending[1::3], f"exactly {len(exercises)} cells tagged 'exercise', each the second of its three"
+    for exercise, (text, student, call) in zip(exercises, zip(ending[::3], ending[1::3], ending[2::3])):
+        assert text["cell_type"] == "markdown" and "".join(text["source"]).startswith("## Exercise")
+        assert "graded on its own" in "".join(text["source"])
+        src = "".join(student["source"])
+        assert src == strip_solution(solution_path(ROOT, exercise).read_text()).rstrip("\n"), (
+            f"the exercise cell is {solution_path(ROOT, exercise).name} with its answer stripped"
+        )
+        (fn,) = [n for n in ast.parse(src).body if isinstance(n, ast.FunctionDef) and n.name == exercise.function]
+        documented = isinstance(fn.body[0], ast.Expr) and isinstance(fn.body[0].value, ast.Constant)
+        body = fn.body[1:] if documented else fn.body
+        assert len(body) == 1 and isinstance(body[0], ast.Raise) and "NotImplementedError" in ast.unparse(body[0]), (
+            "the committed exercise is a placeholder: docstring + raise NotImplementedError"
+        )
+        name = exercise.check.__name__
+        assert "".join(call["source"]).strip() == f"from mmtrack.exercises import {name}\n{name}({exercise.function})"
+        namespace = {}
+        exec(src, namespace)  # noqa: S102 - the notebook's own cell; self-contained: grading runs only the tagged cell
+        assert exercise.check(namespace[exercise.function]).status == "not implemented"
+
+
+@pytest.mark.parametrize("nb", [p for p in NOTEBOOKS if p.name[:2] < "07"], ids=lambda p: p.name)
+def test_states_what_you_will_learn(nb):
+    """The first markdown cell of a stage notebook lists its learning objectives: 'You will learn', 3-4 bullets."""
+    text = "".join(cells(nb)[0]["source"])
+    assert "You will learn" in text, f"{nb.name}: no 'You will learn' list in the first cell"
+    after = text.split("You will learn", 1)[1].split("\n\n", 2)
+    bullets = [line for line in "\n".join(after[:2]).splitlines() if line.lstrip().startswith(("- ", "* "))]
+    assert 3 <= len(bullets) <= 4, f"{nb.name}: {len(bullets)} learning objectives, not 3-4"

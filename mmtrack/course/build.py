@@ -5,7 +5,7 @@ The instructor's solutions live outside the student notebooks and the installed 
 answer between nbgrader's markers `### BEGIN SOLUTION` and `### END SOLUTION`. The build writes
 
     DIR/student/NN_*.ipynb          the notebooks to hand out: outputs cleared, each exercise cell
-                                    its solution with the answer replaced by `raise NotImplementedError`
+                                    (one per exercise of the notebook) its solution with the answer replaced by `raise NotImplementedError`
     DIR/instructor/notebooks/       the same notebooks with the solutions in their exercise cells
     DIR/instructor/solutions/       the solution files
     DIR/instructor/instructors.md   the instructor's notes (docs/instructors.md)
@@ -14,6 +14,7 @@ answer between nbgrader's markers `### BEGIN SOLUTION` and `### END SOLUTION`. T
 """
 from __future__ import annotations
 
+import re
 import shutil
 from importlib import resources
 from pathlib import Path
@@ -21,7 +22,7 @@ from pathlib import Path
 import nbformat
 from nbconvert.preprocessors import ClearOutputPreprocessor
 
-from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
+from mmtrack.exercises.registry import EXERCISE_TAG, Exercise, exercises
 
 BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
 PLACEHOLDER = 'raise NotImplementedError("your code here")'
@@ -56,15 +57,26 @@ def solution_path(source: Path, ex: Exercise) -> Path:
     return Path(source) / "course" / "solutions" / f"{ex.notebook}_{ex.function}.py"
 
 
-def _notebook(path: Path, exercise_code: str | None) -> nbformat.NotebookNode:
-    """The notebook at `path`, outputs cleared, its exercise cell's code replaced."""
+def _defines(code: str, function: str) -> bool:
+    return re.search(rf"^def {function}\b", code, re.MULTILINE) is not None
+
+
+def _notebook(path: Path, exercise_code: dict[str, str] | None) -> nbformat.NotebookNode:
+    """The notebook at `path`, outputs cleared, each exercise cell's code replaced by the code given
+    for the function it defines (`exercise_code`: function -> code)."""
     notebook = nbformat.read(path, as_version=4)
     ClearOutputPreprocessor().preprocess(notebook, {})
     if exercise_code is not None:
         cells = [c for c in notebook.cells if EXERCISE_TAG in c.metadata.get("tags", [])]
-        if len(cells) != 1:
-            raise CourseError(f"--source: {path} has {len(cells)} cells tagged `{EXERCISE_TAG}`, not one")
-        cells[0].source = exercise_code.rstrip("\n")
+        if len(cells) != len(exercise_code):
+            raise CourseError(f"--source: {path} has {len(cells)} cells tagged `{EXERCISE_TAG}`, "
+                              f"not {len(exercise_code)} (one per exercise: {', '.join(exercise_code)})")
+        for function, code in exercise_code.items():
+            matches = [c for c in cells if _defines(c.source, function)]
+            if len(matches) != 1:
+                raise CourseError(f"--source: {path}: {len(matches)} cells tagged `{EXERCISE_TAG}` define "
+                                  f"`{function}`, not one")
+            matches[0].source = code.rstrip("\n")
     return notebook
 
 
@@ -80,23 +92,23 @@ def build_course(source: Path, out: Path, seed: int | None = None, force: bool =
     for name in (*SOURCE_FILES, "docs/instructors.md"):
         if not (source / name).exists():
             raise CourseError(f"--source: {source / name}: missing")
-    by_notebook = {ex.notebook: ex for ex in EXERCISES}
-    solutions = {}
+    solutions: dict[Path, dict[str, Path]] = {}  # notebook -> function -> its solution file
     for path in notebooks:
-        ex = by_notebook.get(path.name[:2])
-        if ex is not None:
+        for ex in exercises(path.name[:2]):
             if not solution_path(source, ex).is_file():
                 raise CourseError(f"--source: {solution_path(source, ex)}: missing (the solution of {path.name})")
-            solutions[path] = solution_path(source, ex)
+            solutions.setdefault(path, {})[ex.function] = solution_path(source, ex)
     with atomic_output_dir(out, force) as tmp:
         for d in ("student", "instructor/notebooks", "instructor/solutions"):
             (tmp / d).mkdir(parents=True)
         for path in notebooks:
-            code = solutions[path].read_text() if path in solutions else None
-            nbformat.write(_notebook(path, None if code is None else strip_solution(code)), tmp / "student" / path.name)
-            nbformat.write(_notebook(path, code), tmp / "instructor" / "notebooks" / path.name)
-        for path in solutions.values():
-            shutil.copy2(path, tmp / "instructor" / "solutions" / path.name)
+            codes = {f: p.read_text() for f, p in solutions[path].items()} if path in solutions else None
+            student = None if codes is None else {f: strip_solution(code) for f, code in codes.items()}
+            nbformat.write(_notebook(path, student), tmp / "student" / path.name)
+            nbformat.write(_notebook(path, codes), tmp / "instructor" / "notebooks" / path.name)
+        for files in solutions.values():
+            for path in files.values():
+                shutil.copy2(path, tmp / "instructor" / "solutions" / path.name)
         shutil.copy2(source / "docs" / "instructors.md", tmp / "instructor" / "instructors.md")
         bundle = tmp / "autograder"
         bundle.mkdir()

@@ -36,13 +36,16 @@ def text(grades: list[StudentGrade]) -> str:
 
 def csv_table(grades: list[StudentGrade]) -> str:
     """One row per student: the best points of each exercise any student did, the total and the maximum."""
-    exercises = sorted({g.exercise.notebook: g.exercise for grade in grades for g in grade.graded}.values(), key=lambda e: e.notebook)
+    from mmtrack.exercises.registry import EXERCISES
+
+    done = {g.exercise.label for grade in grades for g in grade.graded}
+    exercises = [e for e in EXERCISES if e.label in done]
     out = io.StringIO()
     writer = csv.writer(out)
     writer.writerow(["student", "seed", *(e.label for e in exercises), "total", "max"])
     for grade in grades:
-        best = {g.exercise.notebook: g.points for g in grade.best()}
-        writer.writerow([grade.student, grade.seed, *(_points(best.get(e.notebook, 0.0)) for e in exercises),
+        best = {g.exercise.label: g.points for g in grade.best()}
+        writer.writerow([grade.student, grade.seed, *(_points(best.get(e.label, 0.0)) for e in exercises),
                          _points(grade.score), _points(sum(e.points for e in exercises))])
     return out.getvalue()
 

@@ -11,6 +11,7 @@ best grade. Points: the registry's, times the share of the checker's checks pass
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import math
@@ -69,9 +70,9 @@ class StudentGrade:
         """Each exercise once, its best grade, in notebook order."""
         best: dict[str, Graded] = {}
         for g in self.graded:
-            if g.exercise.notebook not in best or g.points > best[g.exercise.notebook].points:
-                best[g.exercise.notebook] = g
-        return [best[k] for k in sorted(best)]
+            if g.exercise.label not in best or g.points > best[g.exercise.label].points:
+                best[g.exercise.label] = g
+        return sorted(best.values(), key=_order)
 
     @property
     def score(self) -> float:
@@ -80,6 +81,11 @@ class StudentGrade:
     @property
     def passed(self) -> bool:
         return bool(self.graded) and all(g.result.passed for g in self.best())
+
+
+def _order(g: Graded) -> int:
+    """Registry order: notebook order, then the order of the notebook's exercises."""
+    return next(i for i, e in enumerate(EXERCISES) if e.label == g.exercise.label)
 
 
 def student_seed(base: int | None, student: str) -> int:
@@ -115,9 +121,19 @@ def _ended(ex: Exercise, returncode: int, log: str, limits: Limits) -> CheckResu
                        + (f"; its last output: {last}" if last else ""))
 
 
+def exercise_limits(ex: Exercise, limits: Limits) -> Limits:
+    """The limits of one exercise's worker: the exercise's own timeout where it needs more than `limits`
+    (e.g. one graded by a closed-loop simulation)."""
+    if ex.timeout_s is not None and ex.timeout_s > limits.timeout_s:
+        return dataclasses.replace(limits, timeout_s=ex.timeout_s)
+    return limits
+
+
 def run_worker(ex: Exercise, source: str, filename: str, seed: int, limits: Limits) -> tuple[CheckResult, list[str]]:
-    """Grade one exercise of one file's code in a fresh worker process: its result and notes."""
-    job = json.dumps({"source": source, "filename": filename, "exercise": ex.notebook, "seed": seed})
+    """Grade one exercise of one file's code in a fresh worker process: its result and notes. The
+    timeout is the larger of `limits.timeout_s` and the exercise's own (`Exercise.timeout_s`)."""
+    limits = exercise_limits(ex, limits)
+    job = json.dumps({"source": source, "filename": filename, "exercise": ex.function, "seed": seed})
     with tempfile.TemporaryDirectory(prefix="mmtrack-grade-") as scratch:
         log_path = Path(scratch) / "output.log"
         with open(log_path, "w") as log:

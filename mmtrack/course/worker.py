@@ -1,7 +1,7 @@
 """`python -m mmtrack.course.worker`: grade one exercise of one submission, in a process of its own.
 
-The job comes as JSON on stdin: `source` (the graded code), `filename`, `exercise` (the notebook's
-two-digit number) and `seed`. In this order: the checker's cases (the inputs and the library's
+The job comes as JSON on stdin: `source` (the graded code), `filename`, `exercise` (the function the
+exercise asks for) and `seed`. In this order: the checker's cases (the inputs and the library's
 answers) are computed, the library's own answers withheld, then the student's code runs and its
 function is judged, with every exception caught (SystemExit and KeyboardInterrupt too). The outcome
 goes, as JSON, to the stdout the worker was started with; the student's own output to stderr.

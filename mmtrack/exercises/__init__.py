@@ -1,4 +1,4 @@
-"""Course exercises: one per stage notebook, each with a checker that tests behaviour.
+"""Course exercises: one or more per stage notebook, each with a checker that tests behaviour.
 
 A student writes a function in the notebook's exercise cell; `check_<name>(fn)` calls it on
 seeded random inputs and edge cases, compares it with the library (or the paper's formula),
@@ -13,6 +13,7 @@ any other exception is reported with the input that caused it.
 | 02       | `hermite_basis`             | `check_hermite_basis`         | `mmtrack.smoothing.hermite` (Drake)|
 | 03       | `superellipse`              | `check_superellipse`          | `mmtrack.footprint.SuperEllipse`   |
 | 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
+| 04       | `object_cost`               | `check_object_cost`           | `mmtrack.ik.OnlineIK._kinematics`  |
 | 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.arm` (simulated)          |
 | 06       | `held_target`               | `check_zero_order_hold`       | `mmtrack.hold.held_values`         |
 
@@ -26,6 +27,7 @@ from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.object_cost import check_object_cost
 from mmtrack.exercises.payload_pd_law import check_pd_law, tcp_jacobian
 from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
 from mmtrack.exercises.report import Checker, CheckResult
@@ -41,6 +43,7 @@ __all__ = [
     "check_collision_potential",
     "check_formation_bases",
     "check_hermite_basis",
+    "check_object_cost",
     "check_pd_law",
     "check_superellipse",
     "check_until_robustness",

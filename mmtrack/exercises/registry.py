@@ -1,4 +1,5 @@
-"""Which notebook asks for which function, and the checker that grades it."""
+"""Which notebook asks for which function, and the checker that grades it (a notebook may set several
+exercises: they come in the order it sets them)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,6 +7,7 @@ from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.object_cost import check_object_cost
 from mmtrack.exercises.payload_pd_law import check_pd_law
 from mmtrack.exercises.report import Checker
 from mmtrack.exercises.superellipse import check_superellipse
@@ -21,6 +23,7 @@ class Exercise:
     function: str
     check: Checker
     points: float = 10.0
+    timeout_s: float | None = None  # the grader's wall-clock limit for this exercise, if above its default
 
     @property
     def label(self) -> str:
@@ -33,12 +36,18 @@ EXERCISES = (
     Exercise("02", "hermite_basis", check_hermite_basis),
     Exercise("03", "superellipse", check_superellipse),
     Exercise("04", "collision_potential", check_collision_potential),
+    Exercise("04", "object_cost", check_object_cost),
     Exercise("05", "payload_pd_law", check_pd_law),
     Exercise("06", "held_target", check_zero_order_hold),
 )
 EXERCISE_TAG = "exercise"  # cell tag of the students' code cells
 
 
-def exercise(notebook: str) -> Exercise:
-    """The exercise of the notebook with this two-digit prefix."""
-    return next(e for e in EXERCISES if e.notebook == notebook)
+def exercise(function: str) -> Exercise:
+    """The exercise that asks for `function` (function names are unique across the course)."""
+    return next(e for e in EXERCISES if e.function == function)
+
+
+def exercises(notebook: str) -> tuple[Exercise, ...]:
+    """The exercises of the notebook with this two-digit prefix, in the order the notebook sets them."""
+    return tuple(e for e in EXERCISES if e.notebook == notebook)
