@@ -57,6 +57,15 @@ CASES = {
     "object cost": (ex.check_object_cost, solution("object_cost")),
 }
 object_cost = CASES["object cost"][1]
+CASES["centroid"] = (ex.check_centroid_constraint, solution("add_centroid_constraint"))
+
+
+def centroid_offset(b, p):
+    return b.sum(axis=0) / len(b) - p
+
+
+def centroid_squared(b, p):
+    return centroid_offset(b, p) @ centroid_offset(b, p)
 
 
 def test_every_exercise_has_its_cases():
@@ -103,6 +112,14 @@ def test_placeholder_is_not_implemented_yet(name):
         ("hold", lambda t, tk, q: np.stack([np.interp(t, tk, c) for c in q.T], axis=1), "that interpolates between targets"),
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)], "must not look into the future"),
         ("object cost", lambda *a: (object_cost(*a)[0], object_cost(*a)[1] / 2), "lacks the factor 2"),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint(centroid_squared(b, p) <= eps),
+         "||c - p||^2 <= eps lets the centroid stray"),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint((b.sum(axis=0) - p) @ (b.sum(axis=0) - p) <= eps**2),
+         "the mean of the bases (sum / N), not their sum"),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint(eps**2 <= centroid_offset(b, p) @ centroid_offset(b, p)),
+         "the inequality is the wrong way round"),
+        ("centroid", lambda prog, b, p, eps: prog.AddQuadraticCost(centroid_squared(b, p)),
+         "it added a cost: (12b) is a constraint"),
         ("object cost", lambda *a: (object_cost(*a)[0], -object_cost(*a)[1]), "the gradient points the wrong way"),
         ("object cost", lambda x, c, J, w: object_cost(x, c, J, 1.0), "the weight w_o is missing"),
         ("object cost", lambda x, c, J, w: (w * np.linalg.norm(c - x, axis=1).sum(), object_cost(x, c, J, w)[1]),

@@ -12,6 +12,7 @@ any other exception is reported with the input that caused it.
 | 01       | `until_robustness`          | `check_until_robustness`      | `mmtrack.stl` (Until)              |
 | 02       | `hermite_basis`             | `check_hermite_basis`         | `mmtrack.smoothing.hermite` (Drake)|
 | 03       | `superellipse`              | `check_superellipse`          | `mmtrack.footprint.SuperEllipse`   |
+| 03       | `add_centroid_constraint`   | `check_centroid_constraint`   | `mmtrack.footprint` (12b), solved  |
 | 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
 | 04       | `object_cost`               | `check_object_cost`           | `mmtrack.ik.OnlineIK._kinematics`  |
 | 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.arm` (simulated)          |
@@ -23,6 +24,7 @@ with their points. A checker computes its expected values before it calls the st
 withholds the library's own answer meanwhile (`answers`). Grading submissions, each in a process
 of its own: `mmtrack grade` (`mmtrack.course`; `python -m mmtrack.exercises` is the same command).
 """
+from mmtrack.exercises.centroid_constraint import check_centroid_constraint
 from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
@@ -40,6 +42,7 @@ __all__ = [
     "CheckResult",
     "Checker",
     "Exercise",
+    "check_centroid_constraint",
     "check_collision_potential",
     "check_formation_bases",
     "check_hermite_basis",

@@ -3,6 +3,7 @@ exercises: they come in the order it sets them)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from mmtrack.exercises.centroid_constraint import check_centroid_constraint
 from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
@@ -35,6 +36,7 @@ EXERCISES = (
     Exercise("01", "until_robustness", check_until_robustness),
     Exercise("02", "hermite_basis", check_hermite_basis),
     Exercise("03", "superellipse", check_superellipse),
+    Exercise("03", "add_centroid_constraint", check_centroid_constraint),
     Exercise("04", "collision_potential", check_collision_potential),
     Exercise("04", "object_cost", check_object_cost),
     Exercise("05", "payload_pd_law", check_pd_law),
