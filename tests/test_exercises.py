@@ -58,6 +58,8 @@ CASES = {
 }
 object_cost = CASES["object cost"][1]
 CASES["centroid"] = (ex.check_centroid_constraint, solution("add_centroid_constraint"))
+CASES["maps2"] = (ex.check_maps2_descent_step, solution("maps2_descent_step"))
+maps2_descent_step = CASES["maps2"][1]
 
 
 def centroid_offset(b, p):
@@ -112,11 +114,15 @@ def test_placeholder_is_not_implemented_yet(name):
         ("hold", lambda t, tk, q: np.stack([np.interp(t, tk, c) for c in q.T], axis=1), "that interpolates between targets"),
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)], "must not look into the future"),
         ("object cost", lambda *a: (object_cost(*a)[0], object_cost(*a)[1] / 2), "lacks the factor 2"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, -step, b), "goes up the hinge's gradient"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, [(c, 1e9) for c, _ in b]),
+         "not projected onto the speed-limit balls"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, b[:1]), "project onto their intersection"),
         ("centroid", lambda prog, b, p, eps: prog.AddConstraint(centroid_squared(b, p) <= eps),
          "||c - p||^2 <= eps lets the centroid stray"),
         ("centroid", lambda prog, b, p, eps: prog.AddConstraint((b.sum(axis=0) - p) @ (b.sum(axis=0) - p) <= eps**2),
          "the mean of the bases (sum / N), not their sum"),
-        ("centroid", lambda prog, b, p, eps: prog.AddConstraint(eps**2 <= centroid_offset(b, p) @ centroid_offset(b, p)),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint(centroid_squared(b, p) >= eps**2),
          "the inequality is the wrong way round"),
         ("centroid", lambda prog, b, p, eps: prog.AddQuadraticCost(centroid_squared(b, p)),
          "it added a cost: (12b) is a constraint"),

@@ -11,6 +11,7 @@ any other exception is reported with the input that caused it.
 | 00       | `formation_bases`           | `check_formation_bases`       | `mmtrack.formation`                |
 | 01       | `until_robustness`          | `check_until_robustness`      | `mmtrack.stl` (Until)              |
 | 02       | `hermite_basis`             | `check_hermite_basis`         | `mmtrack.smoothing.hermite` (Drake)|
+| 02       | `maps2_descent_step`        | `check_maps2_descent_step`    | `mmtrack.maps2` (_hinge, balls)    |
 | 03       | `superellipse`              | `check_superellipse`          | `mmtrack.footprint.SuperEllipse`   |
 | 03       | `add_centroid_constraint`   | `check_centroid_constraint`   | `mmtrack.footprint` (12b), solved  |
 | 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
@@ -29,6 +30,7 @@ from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.maps2_step import check_maps2_descent_step
 from mmtrack.exercises.object_cost import check_object_cost
 from mmtrack.exercises.payload_pd_law import check_pd_law, tcp_jacobian
 from mmtrack.exercises.registry import EXERCISE_TAG, EXERCISES, Exercise
@@ -46,6 +48,7 @@ __all__ = [
     "check_collision_potential",
     "check_formation_bases",
     "check_hermite_basis",
+    "check_maps2_descent_step",
     "check_object_cost",
     "check_pd_law",
     "check_superellipse",

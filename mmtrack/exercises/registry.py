@@ -8,6 +8,7 @@ from mmtrack.exercises.collision_potential import check_collision_potential
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.maps2_step import check_maps2_descent_step
 from mmtrack.exercises.object_cost import check_object_cost
 from mmtrack.exercises.payload_pd_law import check_pd_law
 from mmtrack.exercises.report import Checker
@@ -35,6 +36,7 @@ EXERCISES = (
     Exercise("00", "formation_bases", check_formation_bases),
     Exercise("01", "until_robustness", check_until_robustness),
     Exercise("02", "hermite_basis", check_hermite_basis),
+    Exercise("02", "maps2_descent_step", check_maps2_descent_step),
     Exercise("03", "superellipse", check_superellipse),
     Exercise("03", "add_centroid_constraint", check_centroid_constraint),
     Exercise("04", "collision_potential", check_collision_potential),
