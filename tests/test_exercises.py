@@ -60,6 +60,8 @@ object_cost = CASES["object cost"][1]
 CASES["centroid"] = (ex.check_centroid_constraint, solution("add_centroid_constraint"))
 CASES["maps2"] = (ex.check_maps2_descent_step, solution("maps2_descent_step"))
 maps2_descent_step = CASES["maps2"][1]
+CASES["damped"] = (ex.check_damped_pd_law, solution("damped_pd_law"))
+damped_pd_law = CASES["damped"][1]
 
 
 def centroid_offset(b, p):
@@ -115,6 +117,10 @@ def test_placeholder_is_not_implemented_yet(name):
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)], "must not look into the future"),
         ("object cost", lambda *a: (object_cost(*a)[0], object_cost(*a)[1] / 2), "lacks the factor 2"),
         ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, -step, b), "goes up the hinge's gradient"),
+        ("damped", lambda *a: damped_pd_law(*a[:5], -a[5]), "the motion blew up"),
+        ("damped", lambda *a: damped_pd_law(*a[:5], 0.0), "dissipates less than the extra damping"),
+        ("damped", lambda plant, ctx, *a: damped_pd_law(plant, ctx, *a) + plant.CalcGravityGeneralizedForces(ctx),
+         "gravity compensation g(q) = -CalcGravityGeneralizedForces is missing"),
         ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, [(c, 1e9) for c, _ in b]),
          "not projected onto the speed-limit balls"),
         ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, b[:1]), "project onto their intersection"),

@@ -17,6 +17,7 @@ any other exception is reported with the input that caused it.
 | 04       | `collision_potential`       | `check_collision_potential`   | `mmtrack.collision.Potential`      |
 | 04       | `object_cost`               | `check_object_cost`           | `mmtrack.ik.OnlineIK._kinematics`  |
 | 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.arm` (simulated)          |
+| 05       | `damped_pd_law`             | `check_damped_pd_law`         | `mmtrack.lyapunov` (simulated)     |
 | 06       | `held_target`               | `check_zero_order_hold`       | `mmtrack.hold.held_values`         |
 
 Each checker lives in the module named after the student's function (e.g.
@@ -27,6 +28,7 @@ of its own: `mmtrack grade` (`mmtrack.course`; `python -m mmtrack.exercises` is 
 """
 from mmtrack.exercises.centroid_constraint import check_centroid_constraint
 from mmtrack.exercises.collision_potential import check_collision_potential
+from mmtrack.exercises.damped_pd_law import check_damped_pd_law
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
@@ -46,6 +48,7 @@ __all__ = [
     "Exercise",
     "check_centroid_constraint",
     "check_collision_potential",
+    "check_damped_pd_law",
     "check_formation_bases",
     "check_hermite_basis",
     "check_maps2_descent_step",

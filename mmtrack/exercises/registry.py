@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from mmtrack.exercises.centroid_constraint import check_centroid_constraint
 from mmtrack.exercises.collision_potential import check_collision_potential
+from mmtrack.exercises.damped_pd_law import check_damped_pd_law
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
@@ -42,6 +43,7 @@ EXERCISES = (
     Exercise("04", "collision_potential", check_collision_potential),
     Exercise("04", "object_cost", check_object_cost),
     Exercise("05", "payload_pd_law", check_pd_law),
+    Exercise("05", "damped_pd_law", check_damped_pd_law),
     Exercise("06", "held_target", check_zero_order_hold),
 )
 EXERCISE_TAG = "exercise"  # cell tag of the students' code cells
