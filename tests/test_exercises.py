@@ -123,7 +123,8 @@ def test_placeholder_is_not_implemented_yet(name):
          "gravity compensation g(q) = -CalcGravityGeneralizedForces is missing"),
         ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, [(c, 1e9) for c, _ in b]),
          "not projected onto the speed-limit balls"),
-        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, b[:1]), "project onto their intersection"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, b[:1]),
+         "project onto their intersection"),
         ("centroid", lambda prog, b, p, eps: prog.AddConstraint(centroid_squared(b, p) <= eps),
          "||c - p||^2 <= eps lets the centroid stray"),
         ("centroid", lambda prog, b, p, eps: prog.AddConstraint((b.sum(axis=0) - p) @ (b.sum(axis=0) - p) <= eps**2),
@@ -200,3 +201,22 @@ def test_the_library_answer_is_withheld_and_restored():
     assert result.status == "failed" and "`mmtrack.collision.Potential`, the library's own answer" in result.messages[0]
     assert mmtrack.hold.held_values is held_values and namespace["held_values"] is held_values
     assert mmtrack.collision.Potential.__call__ is potential_call
+
+
+def test_a_slow_exercise_gets_its_own_timeout():
+    from dataclasses import replace
+
+    from mmtrack.course.grade import Limits, exercise_limits
+
+    fast = exercise("superellipse")
+    assert exercise_limits(fast, Limits(60.0)) == Limits(60.0)
+    slow = replace(fast, timeout_s=300.0)
+    assert exercise_limits(slow, Limits(60.0)).timeout_s == 300.0
+    assert exercise_limits(slow, Limits(600.0)).timeout_s == 600.0
+
+
+def test_several_exercises_per_notebook():
+    from mmtrack.exercises.registry import exercises
+
+    assert [e.function for e in exercises("04")] == ["collision_potential", "object_cost"]
+    assert len({e.function for e in EXERCISES}) == len(EXERCISES)
