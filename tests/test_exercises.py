@@ -21,16 +21,17 @@ def placeholder(*args):
 # ------------------------------------------- the instructor's solutions (course/solutions) and mistakes
 
 
-def solution(notebook):
+def solution(function):
     """The function that course/solutions/NN_<function>.py defines."""
-    ex = exercise(notebook)
+    ex = exercise(function)
     namespace = {}
     exec(solution_path(ROOT, ex).read_text(), namespace)  # noqa: S102 - the instructor's solution file
     return namespace[ex.function]
 
 
 formation_bases, until_robustness, hermite_basis, superellipse, collision_potential, payload_pd_law, held_target = (
-    solution(e.notebook) for e in EXERCISES
+    solution(f) for f in ("formation_bases", "until_robustness", "hermite_basis", "superellipse", "collision_potential",
+                          "payload_pd_law", "held_target")
 )
 
 
@@ -53,7 +54,28 @@ CASES = {
     "potential": (ex.check_collision_potential, collision_potential),
     "pd": (ex.check_pd_law, payload_pd_law),
     "hold": (ex.check_zero_order_hold, held_target),
+    "object cost": (ex.check_object_cost, solution("object_cost")),
 }
+object_cost = CASES["object cost"][1]
+CASES["centroid"] = (ex.check_centroid_constraint, solution("add_centroid_constraint"))
+CASES["maps2"] = (ex.check_maps2_descent_step, solution("maps2_descent_step"))
+maps2_descent_step = CASES["maps2"][1]
+CASES["damped"] = (ex.check_damped_pd_law, solution("damped_pd_law"))
+damped_pd_law = CASES["damped"][1]
+
+
+def centroid_offset(b, p):
+    return b.sum(axis=0) / len(b) - p
+
+
+def centroid_squared(b, p):
+    return centroid_offset(b, p) @ centroid_offset(b, p)
+
+
+def test_every_exercise_has_its_cases():
+    """Each registered exercise (but the one graded by closed-loop physics) is tested here."""
+    tested = {check for check, _ in CASES.values()}
+    assert {e.check for e in EXERCISES if e.timeout_s is None} <= tested
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -95,6 +117,30 @@ def test_placeholder_is_not_implemented_yet(name):
          "that interpolates between targets"),
         ("hold", lambda t, tk, q: q[np.clip(np.searchsorted(tk, t), None, len(tk) - 1)],
          "must not look into the future"),
+        ("object cost", lambda *a: (object_cost(*a)[0], object_cost(*a)[1] / 2), "lacks the factor 2"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, -step, b), "goes up the hinge's gradient"),
+        ("damped", lambda *a: damped_pd_law(*a[:5], -a[5]), "the motion blew up"),
+        ("damped", lambda *a: damped_pd_law(*a[:5], 0.0), "dissipates less than the extra damping"),
+        ("damped", lambda plant, ctx, *a: damped_pd_law(plant, ctx, *a) + plant.CalcGravityGeneralizedForces(ctx),
+         "gravity compensation g(q) = -CalcGravityGeneralizedForces is missing"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, [(c, 1e9) for c, _ in b]),
+         "not projected onto the speed-limit balls"),
+        ("maps2", lambda x, s, P, m, step, b: maps2_descent_step(x, s, P, m, step, b[:1]),
+         "project onto their intersection"),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint(centroid_squared(b, p) <= eps),
+         "||c - p||^2 <= eps lets the centroid stray"),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint((b.sum(axis=0) - p) @ (b.sum(axis=0) - p) <= eps**2),
+         "the mean of the bases (sum / N), not their sum"),
+        ("centroid", lambda prog, b, p, eps: prog.AddConstraint(centroid_squared(b, p) >= eps**2),
+         "the inequality is the wrong way round"),
+        ("centroid", lambda prog, b, p, eps: prog.AddQuadraticCost(centroid_squared(b, p)),
+         "it added a cost: (12b) is a constraint"),
+        ("object cost", lambda *a: (object_cost(*a)[0], -object_cost(*a)[1]), "the gradient points the wrong way"),
+        ("object cost", lambda x, c, J, w: object_cost(x, c, J, 1.0), "the weight w_o is missing"),
+        ("object cost", lambda x, c, J, w: (w * np.linalg.norm(c - x, axis=1).sum(), object_cost(x, c, J, w)[1]),
+         "not their squares"),
+        ("object cost", lambda x, c, J, w: (object_cost(x, c, J, w)[0], 1.1 * object_cost(x, c, J, w)[1]),
+         "slope of your own cost"),
     ],
 )
 def test_mistake_is_named(name, wrong, expected):
@@ -159,3 +205,22 @@ def test_the_library_answer_is_withheld_and_restored():
     assert result.status == "failed" and "`mmtrack.collision.Potential`, the library's own answer" in result.messages[0]
     assert mmtrack.hold.held_values is held_values and namespace["held_values"] is held_values
     assert mmtrack.collision.Potential.__call__ is potential_call
+
+
+def test_a_slow_exercise_gets_its_own_timeout():
+    from dataclasses import replace
+
+    from mmtrack.course.grade import Limits, exercise_limits
+
+    fast = exercise("superellipse")
+    assert exercise_limits(fast, Limits(60.0)) == Limits(60.0)
+    slow = replace(fast, timeout_s=300.0)
+    assert exercise_limits(slow, Limits(60.0)).timeout_s == 300.0
+    assert exercise_limits(slow, Limits(600.0)).timeout_s == 600.0
+
+
+def test_several_exercises_per_notebook():
+    from mmtrack.exercises.registry import exercises
+
+    assert [e.function for e in exercises("04")] == ["collision_potential", "object_cost"]
+    assert len({e.function for e in EXERCISES}) == len(EXERCISES)
