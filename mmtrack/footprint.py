@@ -15,7 +15,15 @@ of p_WO):
   line_passage:cost      min  w sum_k sum_{i<j} (||b_i[k] - b_j[k]||^2 - alpha_ij^2)^2
                          (unordered pairs: the paper's ordered sum is twice this; alpha_ij from
                          the nominal formation, `mmtrack.formation.pair_distances`)
-  line_passage:centroid  ||mean_i b_i[k] - p_WO,xy(t_k)|| <= eps   (eps a distance, m)
+  line_passage:centroid  ||mean_i b_i[k] - p_WO,xy(t_k)|| <= eps   (eps a distance, m), formulation `paper`
+  reach band (not in the paper; formulation `reach`, the default, replaces line_passage:centroid)
+                         ||b_i[k] - g_i[k]|| <= reach_max  and  ||b_i[k] - p_WO,xy(t_k)|| >= reach_object_distance,
+                         g_i[k] robot i's grasp point (the object at p_WO(t_k) with its start yaw):
+                         the Panda on base i holds its grasp from there (measured: `mmtrack.reach`).
+                         With the centroid row the two cannot both hold where a passage lines the
+                         bases up in a file (the middle one under the object), so the reach band
+                         anchors the bases to the object instead; the team's centroid then strays
+                         up to ~0.3 m from the object there.
   line_passage:smooth    |b_i[k+1] - b_i[k]| <= eta per axis, eta = max_base_speed T / K
   line_passage:object_height  |z_obj[k] - p_WO,z(t_k)| <= delta with z_obj = z_ref - kappa spread[k],
                          spread[k] = 2 / (N (N - 1)) sum_{i<j} ||b_i[k] - b_j[k]|| (the paper's
@@ -45,11 +53,15 @@ afterwards and missing rows are added and the problem re-solved. In free space t
 formation is optimal (zero cost, nothing active), so SNOPT solves only the runs of steps near
 obstacles (padded by the steps a base needs to cross the formation), each with its neighbouring
 steps fixed: one SNOPT problem over all K steps spends its time on the ~6 K free directions
-(measured, paper scenario K = 250: 530 s as one problem, 9 s in windows).
+(measured, paper scenario K = 250: 530 s as one problem, 9 s in windows). The reach band's
+windows are warm-started by `_march` (step by step, the nearest feasible arrangement): from the
+nominal formation carried through the obstacles SNOPT stopped at a local minimum of the
+infeasibility in most passages, a base on the wrong side of another's keep-out.
 """
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -61,7 +73,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from scipy.optimize import minimize
 
 from mmtrack.evaluators import drake_evaluator
-from mmtrack.formation import nominal_base_positions, pair_distances
+from mmtrack.formation import R_WO_yaw, grasp_points_O, nominal_base_positions, pair_distances
 from mmtrack.geometry import polygon_area, signed_distance_polygon
 from mmtrack.scenario import FootprintParams, Scenario, ScenarioError
 
@@ -70,11 +82,18 @@ TOL = 1e-5  # feasibility tolerance of the satisfaction report (m, or the row's 
 
 
 class FootprintInfeasible(ScenarioError):
-    """The footprint problem has no solution; names the obstacle(s) and the times (s) where it fails."""
+    """The footprint problem has no solution; names the obstacle(s) and the times (s) where it fails.
 
-    def __init__(self, field_path: str, reason: str, obstacles: tuple[str, ...] = (), times: tuple[float, float] | None = None):
+    `spans` holds (obstacle, t_first, t_last) per obstacle (default: each obstacle over `times`);
+    `replans` the re-plans of the object tried before giving up (`mmtrack.plan.plan_offline`).
+    """
+
+    def __init__(self, field_path: str, reason: str, obstacles: tuple[str, ...] = (), times: tuple[float, float] | None = None,
+                 spans: tuple[tuple[str, float, float], ...] | None = None, replans: tuple[dict, ...] = ()):
         self.obstacles = obstacles
         self.times = times
+        self.spans = spans if spans is not None else tuple((o, *times) for o in obstacles) if times else ()
+        self.replans = replans
         super().__init__(field_path, reason)
 
 
@@ -197,6 +216,8 @@ class FootprintReport:
     max_base_step_m: float  # max_{i,k} |b_i[k+1] - b_i[k]|_inf, compare with step_bound_m
     step_bound_m: float
     max_centroid_error_m: float
+    max_grasp_distance_m: float  # max_{i,k} ||b_i[k] - g_i[k]||, base to its grasp point (reach band: <= reach_max)
+    min_object_distance_m: float  # min_{i,k} ||b_i[k] - p_WO,xy(t_k)|| (reach band: >= reach_object_distance)
     max_height_error_m: float  # max_k |z_obj[k] - p_WO,z(t_k)|, compare with delta
     max_unicycle_residual_m: float | None  # nonholonomic only
     max_yaw_step_rad: float | None  # nonholonomic only
@@ -238,6 +259,8 @@ def footprint_summary(plan: FootprintPlan) -> dict:
         "min_superellipse_margin": r.min_superellipse_margin,
         "min_base_distance_m": r.min_base_distance_m,
         "max_base_step_m": r.max_base_step_m,
+        "max_base_grasp_distance_m": r.max_grasp_distance_m,
+        "min_base_object_distance_m": r.min_object_distance_m,
     }
 
 
@@ -273,6 +296,7 @@ class _Problem:
     lo: np.ndarray  # (2,) workspace minus base radius
     hi: np.ndarray
     b0: np.ndarray  # (N, 2) nominal start formation
+    g: np.ndarray  # (K+1, N, 2) grasp points in the world, the object at p_WO(t_k) with its start yaw
 
     @property
     def K(self) -> int:
@@ -291,11 +315,13 @@ def _problem(scenario: Scenario, p_WO: PiecewisePolynomial) -> _Problem:
     alpha = pair_distances(scenario)[iu]
     r = scenario.team.base.radius
     ws = scenario.workspace
+    R = R_WO_yaw(math.radians(scenario.object.yaw_deg))
     return _Problem(
         scenario, prm, scenario_superellipses(scenario), t, p, N, np.stack(iu, 1), alpha,
         prm.max_base_speed * dt, math.radians(prm.max_yaw_rate_deg) * dt, p[0, 2] + prm.kappa * alpha.mean(),
         np.array([ws.x[0] + r, ws.y[0] + r]), np.array([ws.x[1] - r, ws.y[1] - r]),
         nominal_base_positions(scenario, p[0, :2]),
+        p[:, None, :2] + grasp_points_O(scenario)[:, :2] @ R.T,
     )
 
 
@@ -394,10 +420,13 @@ def _violations(pr: _Problem, b: np.ndarray, th: np.ndarray | None) -> dict[str,
         "obstacle": np.maximum(-F / np.array([se.rho for se in pr.ses]), 0.0),  # relative to rho
         "base distance": np.maximum(prm.min_base_distance - d, 0.0),
         "step": np.maximum(np.abs(np.diff(b, axis=0)) - pr.eta, 0.0),
-        "centroid": np.maximum(cen - prm.centroid_tolerance, 0.0),
+        "centroid": np.maximum(cen - prm.centroid_tolerance, 0.0) if prm.formulation == "paper" else np.zeros_like(cen),
         "object height": np.maximum(np.abs(z_obj - pr.p[:, 2]) - prm.height_tolerance, 0.0),
         "workspace": np.maximum(np.maximum(pr.lo - b, b - pr.hi), 0.0),
     }
+    if prm.formulation == "reach":
+        out["reach"] = np.maximum(np.linalg.norm(b - pr.g, axis=-1) - prm.reach_max, 0.0)
+        out["reach object"] = np.maximum(prm.reach_object_distance - np.linalg.norm(b - pr.p[:, None, :2], axis=-1), 0.0)
     out["final centroid"] = np.atleast_1d(cen[-1])
     if th is not None:
         out["unicycle"] = np.abs(_unicycle_residual(b, th))
@@ -418,38 +447,58 @@ def _diagnose(pr: _Problem, b: np.ndarray, th: np.ndarray | None, status: str) -
     obst = v["obstacle"] > TOL  # (K+1, N, L)
     if obst.any():
         ks, ls = np.nonzero(obst.any(axis=1))
-        names = tuple(dict.fromkeys(pr.ses[l].name for l in ls[np.argsort(ks, kind="stable")]))
-        parts = [f"{pr.ses[l].name!r} at {_time_span(pr.t[ks[ls == l]])}" for l in dict.fromkeys(ls[np.argsort(ks, kind="stable")])]
+        order = list(dict.fromkeys(ls[np.argsort(ks, kind="stable")]))
+        spans = tuple((pr.ses[l].name, float(pr.t[ks[ls == l]].min()), float(pr.t[ks[ls == l]].max())) for l in order)
+        parts = [f"{pr.ses[l].name!r} at {_time_span(pr.t[ks[ls == l]])}" for l in order]
         tk = pr.t[ks]
         return FootprintInfeasible(
             "obstacles", f"no collision-free base positions ({status}): the bases still overlap the super-ellipse of "
-            + ", ".join(parts), names, (float(tk.min()), float(tk.max())))
+            + ", ".join(parts), tuple(n for n, _, _ in spans), (float(tk.min()), float(tk.max())), spans)
     margin = np.stack([se.F(b) / se.rho - 1 for se in pr.ses], axis=-1) if pr.ses else np.ones(b.shape[:2] + (1,))
     for kind, amount in v.items():
         if amount.size and amount.max() > TOL:
             ks = np.unique(np.nonzero(amount > TOL)[0])
             ks = np.array([pr.K]) if kind == "final centroid" else np.minimum(ks + (kind in ("step", "unicycle", "yaw rate")), pr.K)
-            near = sorted({l for k in ks for l in _near(pr, k)} | set(np.nonzero((margin[ks] < 1e-3).any(axis=(0, 1)))[0]))
-            names = tuple(pr.ses[l].name for l in near)
+            # per obstacle, the violating steps where it is within reach or a base is on its super-ellipse
+            near = {l: [k for k in ks if l in _near(pr, k) or (margin[k, :, l] < 1e-3).any()] for l in range(len(pr.ses))}
+            spans = tuple((pr.ses[l].name, float(pr.t[k].min()), float(pr.t[k].max())) for l, k in near.items() if k)
+            names = tuple(n for n, _, _ in spans)
             against = f", where the bases pass {', '.join(repr(n) for n in names)}" if names else ""
             return FootprintInfeasible(
                 "obstacles" if names else "footprint",
                 f"no feasible base trajectories ({status}): the {kind} constraint is violated by up to "
-                f"{amount.max():.3g} at {_time_span(pr.t[ks])}{against}", names, (float(pr.t[ks].min()), float(pr.t[ks].max())))
+                f"{amount.max():.3g} at {_time_span(pr.t[ks])}{against}", names, (float(pr.t[ks].min()), float(pr.t[ks].max())),
+                spans)
     return FootprintInfeasible("footprint", f"SNOPT failed ({status}) although no constraint is violated")
 
 
 # --------------------------------------------------------------------------- Drake program
 
 
+def _reach_rows(pr: _Problem, k: int, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The reach band at step k for bases B (N, 2): ||b_i - g_i[k]|| (<= reach_max) and
+    ||b_i - p_WO(t_k)|| (>= reach_object_distance); rows (2N,) and Jacobian (2N, 2N)."""
+    N = pr.N
+    J = np.zeros((2, N, N, 2))
+    rows = []
+    for m, c in enumerate((pr.g[k], pr.p[k, None, :2])):
+        d = B - c
+        n = np.sqrt(np.maximum(np.sum(d * d, axis=1), 1e-12))
+        J[m, np.arange(N), np.arange(N)] = d / n[:, None]
+        rows.append(n)
+    return np.concatenate(rows), J.reshape(2 * N, 2 * N)
+
+
 def _step_rows(pr: _Problem, k: int, ses: list[SuperEllipse]):
-    """Nonlinear rows of step k over b[k] (2N,): obstacles, base distances, object height, centroid."""
+    """Nonlinear rows of step k over b[k] (2N,): obstacles, base distances, object height, and the
+    anchor: centroid (formulation `paper`) or reach band (`reach`). Returns fun(z) -> (rows, Jacobian), lb, ub."""
     N, P, prm = pr.N, len(pr.alpha), pr.params
     c_l = np.array([se.center for se in ses]).reshape(-1, 2)
     s_l = np.array([se.semi_axes for se in ses]).reshape(-1, 2)
     n = prm.superellipse_exponent
     p_xy = pr.p[k, :2]
-    z_rows = 1 if k < pr.K else 0  # the centroid at K is the equality line_passage:final
+    reach = prm.formulation == "reach"
+    z_rows = 1 if k < pr.K and prm.formulation == "paper" else 0  # the centroid at K is the equality line_passage:final
 
     def fun(z):
         B = z.reshape(N, 2)
@@ -472,11 +521,17 @@ def _step_rows(pr: _Problem, k: int, ses: list[SuperEllipse]):
         if z_rows:  # line_passage:centroid, scaled: ||(c - p) / eps||^2 <= 1
             e = (B.mean(axis=0) - p_xy) / prm.centroid_tolerance
             rows.append([e @ e]); J.append(np.tile(2 * e / (N * prm.centroid_tolerance), N)[None])
+        if reach:
+            r, Jr = _reach_rows(pr, k, B)
+            rows.append(r); J.append(Jr)
         return np.concatenate(rows), np.vstack(J)
 
-    lb = np.concatenate([np.zeros(N * len(ses)), np.full(P, prm.min_base_distance**2), [-prm.height_tolerance], [-np.inf] * z_rows])
-    ub = np.concatenate([np.full(N * len(ses), np.inf), np.full(P, np.inf), [prm.height_tolerance], [1.0] * z_rows])
-    return drake_evaluator(fun), lb, ub
+    lb = [np.zeros(N * len(ses)), np.full(P, prm.min_base_distance**2), [-prm.height_tolerance], [-np.inf] * z_rows]
+    ub = [np.full(N * len(ses), np.inf), np.full(P, np.inf), [prm.height_tolerance], [1.0] * z_rows]
+    if reach:
+        lb += [np.zeros(N), np.full(N, prm.reach_object_distance)]
+        ub += [np.full(N, prm.reach_max), np.full(N, np.inf)]
+    return fun, np.concatenate(lb), np.concatenate(ub)
 
 
 def _pair_cost(pr: _Problem):
@@ -534,6 +589,38 @@ def _warm_start(pr: _Problem) -> tuple[np.ndarray, np.ndarray]:
     return b, np.tile(np.unwrap(heading)[:, None], (1, pr.N))
 
 
+def _march(pr: _Problem, b_nominal: np.ndarray) -> np.ndarray:
+    """A warm start (K+1, N, 2) for the reach band: step by step from b[0], the arrangement nearest
+    the nominal formation `b_nominal` that satisfies step k's rows within the step bound of step k - 1
+    (SLSQP; where none is found, the least violating iterate): the team walks into each passage
+    rearranging as it must."""
+    N, K = pr.N, pr.K
+    b = b_nominal.copy()
+    avg = np.kron(np.ones((1, N)), np.eye(2)) / N
+    for k in range(1, K + 1):
+        fun, lb, ub = _step_rows(pr, k, [pr.ses[l] for l in _near(pr, k)])
+        lo, hi = np.isfinite(lb), np.isfinite(ub)
+        target = b_nominal[k].ravel()
+        box = np.stack([np.maximum(b[k - 1].ravel() - pr.eta, np.tile(pr.lo, N)),
+                        np.minimum(b[k - 1].ravel() + pr.eta, np.tile(pr.hi, N))], 1)
+        cons = [{"type": "ineq", "fun": lambda z: np.concatenate([(fun(z)[0] - lb)[lo], (ub - fun(z)[0])[hi]]),
+                 "jac": lambda z: np.vstack([fun(z)[1][lo], -fun(z)[1][hi]])}]
+        if k == K:  # line_passage:final
+            cons.append({"type": "eq", "fun": lambda z: avg @ z - pr.p[K, :2], "jac": lambda z: avg})
+        best = None
+        for z0 in (b[k - 1].ravel() + np.tile(pr.p[k, :2] - pr.p[k - 1, :2], N), target, b[k - 1].ravel()):
+            res = minimize(lambda z: float((z - target) @ (z - target)), np.clip(z0, box[:, 0], box[:, 1]),
+                           jac=lambda z: 2 * (z - target), bounds=box, constraints=cons, method="SLSQP",
+                           options={"maxiter": 200})
+            worst = -min(cons[0]["fun"](res.x).min(initial=0.0), 0.0)
+            if best is None or worst < best[0]:
+                best = (worst, res.x)
+            if worst <= TOL:
+                break
+        b[k] = best[1].reshape(N, 2)
+    return b
+
+
 def _windows(pr: _Problem, active: list[set[int]], b_warm: np.ndarray) -> list[tuple[int, int]]:
     """Runs [k_s, k_e] of steps to optimise: obstacles within reach or a warm start that breaks a
     constraint, padded by the steps a base needs to cross the formation; unicycles: all of 1..K."""
@@ -544,6 +631,9 @@ def _windows(pr: _Problem, active: list[set[int]], b_warm: np.ndarray) -> list[t
     need |= v["obstacle"].max(axis=(1, 2)) > 0
     need |= (v["centroid"] > 0) | (v["object height"] > 0) | (v["base distance"].max(axis=1) > 0)
     need |= v["workspace"].max(axis=(1, 2)) > 0
+    for kind in ("reach", "reach object"):
+        if kind in v:
+            need |= v[kind].max(axis=1) > 0
     need[1:] |= v["step"].max(axis=(1, 2)) > 0
     pad = math.ceil(2 * pr.scenario.team.formation_radius / pr.eta)
     idx = np.flatnonzero(need)
@@ -586,7 +676,7 @@ def _solve_window(pr: _Problem, ks: int, ke: int, active: list[set[int]], b: np.
         else:
             prog.AddLinearConstraint(step, -eta, eta, np.r_[x[j - 1], x[j]])
         fun, lb, ub = _step_rows(pr, k, [pr.ses[l] for l in sorted(active[k])])
-        prog.AddConstraint(fun, lb, ub, x[j], f"step {k}")
+        prog.AddConstraint(drake_evaluator(fun), lb, ub, x[j], f"step {k}")
         prog.AddCost(cost, x[j])
     if ke < K:
         prog.AddLinearConstraint(x[-1], b[ke + 1].ravel() - eta, b[ke + 1].ravel() + eta)
@@ -626,24 +716,35 @@ def _true_clearance(pr: _Problem, b: np.ndarray, per_step: int = 8) -> float:
     return float(min(signed_distance_polygon(dense, se.polygon).min() for se in pr.ses) - pr.scenario.team.base.radius)
 
 
-def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial) -> FootprintPlan:
-    """Solve eq_passage:opt along p_WO (3x1, m, world frame); raises FootprintInfeasible with obstacle and times.
+@dataclass
+class _Solution:
+    """The windows' SNOPT solutions joined into one plan, with its violations and solver figures."""
 
-    Free-space steps (no obstacle within reach, warm start feasible) keep the nominal formation,
-    which is optimal there (zero cost, no active constraint); every other run of steps is solved
-    by SNOPT with the neighbouring steps fixed. Unicycle bases are solved as one problem.
-    """
-    t_start = time.perf_counter()
-    pr = _problem(scenario, p_WO)
-    _check_a_priori(pr)
+    b: np.ndarray  # (K+1, N, 2)
+    th: np.ndarray | None  # (K+1, N) unicycle headings
+    violations: dict[str, np.ndarray]
+    windows: list[tuple[int, int]]
+    failed: str | None  # the first window's SNOPT status that was not a success
+    status: str  # the last window's
+    solve_time: float
+    solves: int
+    cost: float
+    n_vars: int
+    n_obstacle_rows: int
+
+    @property
+    def feasible(self) -> bool:
+        return all(a.size == 0 or a.max() <= TOL for a in self.violations.values())
+
+
+def _solve(pr: _Problem, b_warm: np.ndarray, th: np.ndarray) -> _Solution:
+    """SNOPT on every window from the warm start; obstacle rows first left out as out of reach are
+    added and the windows solved again (at most twice)."""
     active = [set(_near(pr, k)) for k in range(pr.K + 1)]
     active[0] = set()
-    b_warm, th = _warm_start(pr)
-    b = b_warm.copy()
-    th_sol = None
-    solve_time, solves, cost, statuses, failed = 0.0, 0, 0.0, [], None
+    solves = 0
     for _ in range(3):
-        b = b_warm.copy()
+        b, th_sol = b_warm.copy(), None
         solve_time, cost, statuses, failed, n_vars = 0.0, 0.0, [], None, 0
         windows = _windows(pr, active, b_warm)
         for ks, ke in windows:
@@ -663,8 +764,28 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial) -> FootprintP
             break
         for k, l in missing:  # rows left out as out of reach: add them and solve again
             active[k].add(l)
-    if not all(a.size == 0 or a.max() <= TOL for a in v.values()):
-        raise _diagnose(pr, b, th_sol, failed or statuses[-1])
+    return _Solution(b, th_sol, v, windows, failed, statuses[-1] if statuses else "no window", solve_time, solves, cost,
+                     n_vars, pr.N * sum(len(a) for a in active))
+
+
+def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial) -> FootprintPlan:
+    """Solve eq_passage:opt along p_WO (3x1, m, world frame); raises FootprintInfeasible with obstacle and times.
+
+    Free-space steps (no obstacle within reach, warm start feasible) keep the nominal formation,
+    which is optimal there (zero cost, no active constraint); every other run of steps is solved
+    by SNOPT with the neighbouring steps fixed. Unicycle bases are solved as one problem.
+    The `reach` formulation (holonomic bases) is warm-started by `_march`.
+    """
+    t_start = time.perf_counter()
+    pr = _problem(scenario, p_WO)
+    _check_a_priori(pr)
+    b_warm, th = _warm_start(pr)
+    if pr.params.formulation == "reach" and pr.params.holonomic:
+        b_warm = _march(pr, b_warm)
+    sol = _solve(pr, b_warm, th)
+    b, th_sol = sol.b, sol.th
+    if not sol.feasible:
+        raise _diagnose(pr, b, th_sol, sol.failed or sol.status)
     F = np.stack([se.F(b) - se.rho for se in pr.ses], axis=-1) if pr.ses else np.full(b.shape[:2] + (1,), np.inf)
     d = np.linalg.norm(b[:, pr.pairs[:, 0]] - b[:, pr.pairs[:, 1]], axis=-1)
     yaw = _facing_yaw(pr, b) if th_sol is None else th_sol
@@ -676,13 +797,15 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial) -> FootprintP
         max_base_step_m=float(np.abs(np.diff(b, axis=0)).max()),
         step_bound_m=pr.eta,
         max_centroid_error_m=float(np.linalg.norm(b.mean(axis=1) - pr.p[:, :2], axis=1).max()),
+        max_grasp_distance_m=float(np.linalg.norm(b - pr.g, axis=-1).max()),
+        min_object_distance_m=float(np.linalg.norm(b - pr.p[:, None, :2], axis=-1).min()),
         max_height_error_m=float(np.abs(pr.z_ref - pr.params.kappa * d.mean(axis=1) - pr.p[:, 2]).max()),
         max_unicycle_residual_m=None if th_sol is None else float(np.abs(_unicycle_residual(b, th_sol)).max()),
         max_yaw_step_rad=None if th_sol is None else float(np.abs(np.diff(th_sol, axis=0)).max()),
-        cost=cost,
-        solver_status=f"{len(windows)} windows, " + ("all optimal" if failed is None else f"{failed}, iterate feasible"),
-        solve_time_s=solve_time, total_time_s=time.perf_counter() - t_start, solves=solves,
-        n_variables=n_vars, n_obstacle_rows=pr.N * sum(len(a) for a in active),
-        windows=tuple(windows),
+        cost=sol.cost,
+        solver_status=f"{len(sol.windows)} windows, " + ("all optimal" if sol.failed is None else f"{sol.failed}, iterate feasible"),
+        solve_time_s=sol.solve_time, total_time_s=time.perf_counter() - t_start,
+        solves=sol.solves, n_variables=sol.n_vars, n_obstacle_rows=sol.n_obstacle_rows,
+        windows=tuple(sol.windows),
     )
     return FootprintPlan(pr.t, b, yaw, th_sol is None, pr.ses, report)

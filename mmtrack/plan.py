@@ -4,6 +4,15 @@
 PiecewisePolynomial, 3x1 values p_WO in m, world frame, t from 0 to the task horizon in s) is what
 the footprint planner consumes. `plan_offline(scenario)` runs both offline stages (object, then
 footprints) into an `OfflinePlan`, whose `samples()` are what the online IK reads.
+
+Footprint-aware re-planning (`plan_offline`): MAPS^2 chooses the object's path without the
+team's footprint, so it may pass where the bases cannot (eq_passage:opt infeasible near obstacle
+O over [t1, t2]). The object is then planned again for a stronger task,
+phi & G[t1 - pad, t2 + pad](clearance_O >= c + `footprint.replan_clearance_step`), c the failed
+path's least clearance from O over that window (pad: the time the object takes to travel the
+formation's diameter), so that it passes O farther away (through the middle of a passage, or
+round the other side); at most `footprint.max_replans` times, each recorded in `replans`. The
+robustness reported is always the scenario's own phi's.
 `run_plan(scenario, out_dir, force)` writes into a temporary directory beside `out_dir` and renames
 it into place only when everything succeeded, so an error never leaves a half-written result.
 """
@@ -13,15 +22,15 @@ import json
 import os
 import shutil
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from mmtrack.footprint import FootprintPlan, footprint_summary, plan_footprints, write_base_trajectories_csv
-from mmtrack.maps2 import Maps2Result, plan_maps2
+from mmtrack.footprint import FootprintInfeasible, FootprintPlan, footprint_summary, plan_footprints, write_base_trajectories_csv
+from mmtrack.maps2 import Maps2Error, Maps2Result, plan_maps2
 from mmtrack.scenario import Scenario
 from mmtrack.smoothing import (
     Smoothed,
@@ -31,8 +40,8 @@ from mmtrack.smoothing import (
     smooth_samples,
     smoothed_robustness,
 )
-from mmtrack.stl import DenseRobustness, Formula
-from mmtrack.stl_parser import scenario_clearance, task_formula
+from mmtrack.stl import Always, And, DenseRobustness, Formula, dense_robustness
+from mmtrack.stl_parser import parse_formula, scenario_clearance, task_formula
 
 CSV_RATE_HZ = 10.0
 
@@ -76,11 +85,15 @@ class PlanResult:
         }
 
 
-def plan_object(scenario: Scenario, seed: int | None = None) -> PlanResult:
-    """MAPS^2 then smoothing for the scenario's task. Raises Maps2Error or SmoothingError (one line)."""
+def plan_object(scenario: Scenario, seed: int | None = None, target: Formula | None = None) -> PlanResult:
+    """MAPS^2 then smoothing for the scenario's task, or MAPS^2 for a stronger `target` (phi & ...);
+    every robustness reported is phi's. Raises Maps2Error or SmoothingError (one line)."""
     seed = scenario.seed if seed is None else seed
     phi = task_formula(scenario)
-    result = plan_maps2(phi, scenario, seed)
+    result = plan_maps2(phi if target is None else target, scenario, seed)
+    if target is not None:
+        result = replace(result, robustness=dense_robustness(phi, result.p_WO, 0.0, scenario.task.horizon,
+                                                             scenario.maps2.robustness_dt))
     times, positions = maps2_samples_to_horizon(result, scenario.task.horizon)
     p = scenario.smoothing
     smoothed = smooth_samples(times, positions, p.dt, p.sigma, p.max_sample_gap)
@@ -183,13 +196,15 @@ class PlanSamples:
 
 @dataclass(frozen=True)
 class OfflinePlan:
-    """Both offline stages: the object's plan (MAPS^2 + smoothing) and the footprint plan."""
+    """Both offline stages: the object's plan (MAPS^2 + smoothing) and the footprint plan, and the
+    re-plans of the object it took (see the module docstring)."""
 
     object: PlanResult
     footprint: FootprintPlan
+    replans: tuple[dict, ...] = ()
 
     def summary(self) -> dict:
-        return self.object.summary() | footprint_summary(self.footprint)
+        return self.object.summary() | footprint_summary(self.footprint) | {"replans": list(self.replans)}
 
     def samples(self, dt: float = 0.1) -> PlanSamples:
         """x_od(t) and the bases' b_des(t), yaw_des(t) on a grid of `dt` s over the horizon."""
@@ -205,7 +220,67 @@ class OfflinePlan:
         return PlanSamples(t, sample_trajectory(traj, t), b, yaw)
 
 
+def clearance_task(scenario: Scenario, obstacle: str, t0: float, t1: float, clearance: float) -> Formula:
+    """G[t0, t1](clearance from `obstacle` >= clearance (m)): the object centre's signed distance to that
+    obstacle alone (`Obstacle.signed_distance`)."""
+    obs = next(o for o in scenario.obstacles if o.name == obstacle)
+    mu = parse_formula(f"clearance >= {clearance:.6g}", clearance=obs.signed_distance)
+    return Always(t0, t1, replace(mu, text=f"clearance({obstacle}) >= {clearance:.3g}"))
+
+
+def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula, e: FootprintInfeasible) -> tuple[Formula, list[str]]:
+    """`target` & one clearance_task per obstacle span of `e`, each asking replan_clearance_step (m)
+    more than the failed path's least clearance from that obstacle over the padded span."""
+    pad = 2 * scenario.team.formation_radius / scenario.task.max_object_speed
+    T = scenario.task.horizon
+    traj = plan.object_trajectory
+    parts, changes = [target], []
+    for name, t1, t2 in e.spans:
+        a, b = max(0.0, t1 - pad), min(T, t2 + pad)
+        obs = next(o for o in scenario.obstacles if o.name == name)
+        c = float(obs.signed_distance(sample_trajectory(traj, np.linspace(a, b, 101))).min()) + scenario.footprint.replan_clearance_step
+        task = clearance_task(scenario, name, round(a, 1), round(b, 1), c)
+        parts.append(task)
+        changes.append(str(task))
+    return And(tuple(parts)), changes
+
+
 def plan_offline(scenario: Scenario, seed: int | None = None) -> OfflinePlan:
-    """MAPS^2 and smoothing, then the footprint planner along the smoothed object trajectory."""
+    """MAPS^2 and smoothing, then the footprint planner along the smoothed object trajectory; where
+    that is infeasible near obstacles, the object re-planned (module docstring); where MAPS^2 finds
+    no trajectory for the stronger task, it tries the next seed. Each object plan after the first
+    counts against `footprint.max_replans`; then raises the last FootprintInfeasible (obstacle(s), times)."""
+    seed = scenario.seed if seed is None else seed
+    budget = scenario.footprint.max_replans
     result = plan_object(scenario, seed)
-    return OfflinePlan(result, plan_footprints(scenario, result.object_trajectory))
+    target: Formula = result.phi
+    replans: list[dict] = []
+    while True:
+        try:
+            return OfflinePlan(result, plan_footprints(scenario, result.object_trajectory), tuple(replans))
+        except FootprintInfeasible as e:
+            if not e.spans or len(replans) >= budget:
+                raise _after(e, replans) from None
+            failure = e
+            target, change = _strengthened(scenario, result, target, e)
+        while True:
+            replans.append({"obstacles": list(failure.obstacles), "times_s": list(failure.times), "reason": str(failure),
+                            "change": change, "seed": seed})
+            try:
+                result = plan_object(scenario, seed, target)
+                replans[-1]["stl_robustness_plan"] = result.robustness.value
+                break
+            except (Maps2Error, SmoothingError) as m:
+                replans[-1]["object_plan"] = f"failed: {m}"
+                if len(replans) >= budget:
+                    raise _after(failure, replans) from None
+                seed += 1
+                change = [f"the same task with seed {seed}"]
+
+
+def _after(e: FootprintInfeasible, replans: list[dict]) -> FootprintInfeasible:
+    """e, its reason ending with how many re-plans of the object were tried, which it carries."""
+    if not replans:
+        return e
+    return FootprintInfeasible(e.field, f"{e.reason} (after {len(replans)} re-plans of the object)", e.obstacles, e.times,
+                               e.spans, tuple(replans))

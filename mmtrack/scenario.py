@@ -208,6 +208,18 @@ class FootprintParams:
     min_base_distance: float = Field(default=0.7, gt=0)
     holonomic: bool = True
     max_yaw_rate_deg: float = Field(default=45.0, gt=0)  # nonholonomic bases: |theta[k+1] - theta[k]| <= rate * T / K
+    # What anchors the bases to the object (mmtrack.footprint): `paper` is eq_passage:opt as written,
+    # the centroid within centroid_tolerance of the object (line_passage:centroid); `reach` replaces
+    # that row by the reach band measured on the Panda (mmtrack.reach, benchmarks/reach_band.py):
+    # each base within reach_max of its grasp point and at least reach_object_distance from the
+    # object centre (the arm does not reach over the object, the base is not under it).
+    formulation: Literal["paper", "reach"] = "reach"
+    reach_max: float = Field(default=0.70, gt=0)
+    reach_object_distance: float = Field(default=0.55, ge=0)
+    # Footprint-aware re-planning (mmtrack.plan.plan_offline): at most max_replans re-plans of the
+    # object, each asking replan_clearance_step m more clearance from the obstacle the bases could not pass.
+    max_replans: int = Field(default=3, ge=0)
+    replan_clearance_step: float = Field(default=0.3, gt=0)
 
 
 @dataclass(config=_STRICT)

@@ -1,7 +1,9 @@
 """Footprint planner (problem eq_passage:opt): super-ellipse containment, constraint satisfaction
-checked from the plan's arrays with code independent of mmtrack.footprint, infeasible worlds."""
+checked from the plan's arrays with code independent of mmtrack.footprint, infeasible worlds, the
+reach band (measured on the Panda) and footprint-aware re-planning of the object."""
 import csv
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -18,9 +20,12 @@ from mmtrack.footprint import (
     scenario_superellipses,
     write_base_trajectories_csv,
 )
-from mmtrack.formation import nominal_base_positions
+from mmtrack.formation import grasp_points_O, nominal_base_positions
 from mmtrack.geometry import signed_distance_polygon
+from mmtrack.plan import plan_offline
+from mmtrack.reach import ReachModel, band_boundary
 from mmtrack.scenario import ScenarioError, load_scenario, scenario_from_dict
+from mmtrack.stl_parser import task_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCENARIOS = sorted(DATA.glob("*.yaml"))
@@ -138,8 +143,12 @@ def check_plan(s, p_WO, plan, tol=1e-5):
     spread0 = np.mean([np.linalg.norm(nominal[i] - nominal[j]) for i in range(N) for j in range(i + 1, N)])
     z_obj = p[0, 2] + prm.kappa * spread0 - prm.kappa * np.mean(dist, axis=0)
     assert np.abs(z_obj - p[:, 2]).max() <= prm.height_tolerance + tol
-    # line_passage:centroid, :smooth, :init, :final, workspace
-    assert np.linalg.norm(b.mean(axis=1) - p[:, :2], axis=1).max() <= prm.centroid_tolerance + tol
+    # the anchor: line_passage:centroid (paper) or the reach band
+    if prm.formulation == "paper":
+        assert np.linalg.norm(b.mean(axis=1) - p[:, :2], axis=1).max() <= prm.centroid_tolerance + tol
+    else:
+        check_reach_band(s, p, b, tol)
+    # line_passage:smooth, :init, :final, workspace
     eta = prm.max_base_speed * (t[1] - t[0])
     assert np.abs(np.diff(b, axis=0)).max() <= eta + tol
     assert np.allclose(b[0], nominal, atol=1e-9)
@@ -151,6 +160,14 @@ def check_plan(s, p_WO, plan, tol=1e-5):
     assert rep.min_base_distance_m == pytest.approx(np.min(dist), abs=1e-9)
     assert rep.max_base_step_m <= eta + tol
     assert rep.min_superellipse_margin >= -tol * 10
+
+
+def check_reach_band(s, p, b, tol=1e-5):
+    """Every base within reach_max of its grasp point and reach_object_distance from the object centre."""
+    c, sn = math.cos(math.radians(s.object.yaw_deg)), math.sin(math.radians(s.object.yaw_deg))
+    g = p[:, None, :2] + grasp_points_O(s)[:, :2] @ np.array([[c, -sn], [sn, c]]).T
+    assert np.linalg.norm(b - g, axis=-1).max() <= s.footprint.reach_max + tol
+    assert np.linalg.norm(b - p[:, None, :2], axis=-1).min() >= s.footprint.reach_object_distance - tol
 
 
 def test_quick_plan_satisfies_every_constraint(tmp_path):
@@ -176,7 +193,10 @@ def test_quick_plan_satisfies_every_constraint(tmp_path):
     assert list(rows[0]) == ["t", "robot", "x", "y", "yaw"] and len(rows) == (s.footprint.n_steps + 1) * s.team.n_robots
     assert float(rows[3 * 5 + 2]["x"]) == pytest.approx(plan.b[5, 2, 0], abs=1e-6)
     summary = footprint_summary(plan)
-    assert set(summary) == {"footprint_time_s", "min_superellipse_margin", "min_base_distance_m", "max_base_step_m"}
+    assert set(summary) == {"footprint_time_s", "min_superellipse_margin", "min_base_distance_m", "max_base_step_m",
+                            "max_base_grasp_distance_m", "min_base_object_distance_m"}
+    assert summary["max_base_grasp_distance_m"] <= s.footprint.reach_max + 1e-5
+    assert summary["min_base_object_distance_m"] >= s.footprint.reach_object_distance - 1e-5
     assert all(isinstance(v, float) for v in summary.values())
 
 
@@ -254,7 +274,8 @@ def test_reconfiguration_too_slow_names_obstacles_and_times():
     with pytest.raises(FootprintInfeasible) as e:
         plan_footprints(s, route("quick"))
     assert e.value.obstacles and set(e.value.obstacles) <= {"block_north", "block_south"}
-    assert 0.0 < e.value.times[0] <= 9.0 <= e.value.times[1] < 20.0
+    lo, hi = e.value.times
+    assert 0.0 < lo <= hi < 20.0 and lo <= 11.0 and hi >= 7.0  # around the passage (|x| <= 0.5 m at 7-11 s)
     assert "t = " in str(e.value)
 
 
@@ -262,3 +283,102 @@ def test_bases_closer_than_their_diameter_is_a_scenario_error():
     s = with_footprint(load_scenario(DATA / "quick.yaml"), min_base_distance=0.5)
     with pytest.raises(ScenarioError, match="footprint.min_base_distance"):
         plan_footprints(s, route("quick"))
+
+
+def test_paper_formulation_stays_selectable():
+    s = with_footprint(load_scenario(DATA / "quick.yaml"), formulation="paper")
+    p_WO = route("quick")
+    plan = plan_footprints(s, p_WO)
+    check_plan(s, p_WO, plan)  # line_passage:centroid
+    assert plan.report.max_centroid_error_m <= s.footprint.centroid_tolerance + 1e-5
+
+
+# --------------------------------------------------------------------------- the reach band
+
+
+def test_reach_band_boundary_holds_the_grasp():
+    """Every point on the boundary of each robot's reach band is a base position from which the
+    Panda holds its grasp with the measured margins (mmtrack.reach): the band is inside the measured set."""
+    s = load_scenario(DATA / "quick.yaml")
+    model = ReachModel(s)
+    for i in range(s.team.n_robots):
+        pts = band_boundary(s, model, i, n=16)
+        assert len(pts) > 16
+        for b in pts:
+            h = model.hold(i, b)
+            assert h.ok, (i, b, h.sigma_min)
+    # and just outside: beyond reach, and under the object, it does not
+    g = model.grasp_point(0)
+    assert not model.hold(0, g + (s.footprint.reach_max + 0.1) * model.outward(0)).ok
+    assert not model.hold(0, 0.3 * model.outward(0)).ok
+
+
+@pytest.mark.slow
+def test_paper_plan_keeps_every_base_within_reach():
+    """The project's own paper plan (MAPS^2, smoothing, footprints): at every knot every base is in its
+    reach band, and the Panda holds its grasp from there (IK on the Panda, every knot and robot)."""
+    s = load_scenario(DATA / "paper.yaml")
+    plan = plan_offline(s)
+    p_WO = plan.object.object_trajectory
+    p = np.array([p_WO.value(t).ravel() for t in plan.footprint.times])
+    check_reach_band(s, p, plan.footprint.b)
+    model = ReachModel(s)
+    for k in range(len(p)):
+        for i in range(s.team.n_robots):
+            assert model.hold(i, plan.footprint.b[k, i] - p[k, :2]).ok, (plan.footprint.times[k], i)
+
+
+# --------------------------------------------------------------------------- footprint-aware re-planning
+
+
+def gap_world(gap: float, block: float = 1.0, max_replans: int = 3, maps2_iterations: int = 4000):
+    """data/quick.yaml's task over 30 s with two 1 m x `block` blocks `gap` m apart on the straight
+    path, room around them (|y| <= 4 m), three robots."""
+    data = yaml.safe_load((DATA / "quick.yaml").read_text())
+    data["workspace"] = {"x": [-4, 4], "y": [-4, 4]}
+    h = gap / 2 + block / 2
+    data["obstacles"] = [{"name": "block_north", "height": 1.2, "box": {"center": [0.0, h], "size": [1.0, block]}},
+                         {"name": "block_south", "height": 1.2, "box": {"center": [0.0, -h], "size": [1.0, block]}}]
+    data["task"]["horizon"] = 30
+    data["task"]["formula"] = "G[28,30](norm(p - [2.5, 0, 0.6]) <= eps) & G[0,30](clearance >= 0.5)"
+    data["footprint"] = {"n_steps": 60, "max_replans": max_replans}
+    data["maps2"]["max_iterations"] = maps2_iterations
+    return scenario_from_dict(data)
+
+
+def test_replanning_takes_the_object_round_a_gap_the_bases_cannot_pass():
+    """MAPS^2 goes straight through the 1.2 m gap (0.6 m clearance, the task asks 0.5 m), where three
+    bases in their reach bands do not fit; the re-plan asks more clearance from both blocks there,
+    and the object goes round one of them."""
+    s = gap_world(1.2)
+    plan = plan_offline(s)
+    assert len(plan.replans) == 1
+    r = plan.replans[0]
+    assert set(r["obstacles"]) == {"block_north", "block_south"} and "super-ellipse" in r["reason"]
+    lo, hi = r["times_s"]
+    assert 5.0 <= lo <= hi <= 25.0
+    assert len(r["change"]) == 2 and all("clearance(block_" in c for c in r["change"])
+    y = plan.samples().p_WO[:, 1]
+    assert np.abs(y).max() > 0.6 + 1.0 + 0.5  # beyond a block, with the task's clearance
+    # the robustness reported is the scenario's own phi's, and the plan is the footprint planner's
+    assert str(plan.object.phi) == str(task_formula(s))
+    summary = plan.summary()
+    assert summary["stl_robustness_plan"] == plan.object.robustness.value > 0
+    assert json.loads(json.dumps(summary))["replans"] == [r]
+    p_WO = plan.object.object_trajectory
+    check_plan(s, p_WO, plan.footprint)
+
+
+def test_hopeless_replanning_exhausts_its_budget_naming_obstacles_and_times():
+    """Blocks up to the workspace's edge: no way round, and no more clearance in the gap. MAPS^2
+    fails on the stronger task with seed 0, then seed 1: the budget (2) is spent, and the last
+    footprint failure is raised, naming the blocks and the times."""
+    s = gap_world(1.2, block=3.4, max_replans=2, maps2_iterations=300)
+    with pytest.raises(FootprintInfeasible) as e:
+        plan_offline(s)
+    err = e.value
+    assert set(err.obstacles) == {"block_north", "block_south"} and err.field == "obstacles"
+    assert 5.0 <= err.times[0] <= err.times[1] <= 25.0
+    assert str(err).endswith("(after 2 re-plans of the object)") and "\n" not in str(err)
+    assert [r["seed"] for r in err.replans] == [0, 1]
+    assert all(r["object_plan"].startswith("failed: MAPS^2") for r in err.replans)
