@@ -1,0 +1,62 @@
+"""The footprint planner's reach band, measured on the Panda (`mmtrack.reach`).
+
+For each robot of the scenario: a map of base positions on a grid in its grasp frame (x along its
+outward bearing, y to its left, origin at its grasp point; the object centre at x = -grasp_radius)
+from which the arm holds its grasp with the margins of `mmtrack.reach` ('#'), or not ('.');
+positions inside the band `footprint.reach_max` / `footprint.reach_object_distance` are upper case
+('H' holds, 'X' does not: a hole in the band). Then the band's boundary, point by point. The band
+passes when no 'X' and no boundary point fails.
+
+Run: `.venv/bin/python benchmarks/reach_band.py [SCENARIO] [--spacing M]` (about a minute per robot).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mmtrack.reach import ReachModel, band_boundary, in_band, reach_map
+from mmtrack.scenario import load_scenario
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default=str(DATA / "paper.yaml"))
+    ap.add_argument("--spacing", type=float, default=0.05, help="grid spacing (m)")
+    args = ap.parse_args()
+    s = load_scenario(args.scenario)
+    model = ReachModel(s)
+    p = s.footprint
+    print(f"{s.name}: band reach_max {p.reach_max} m, reach_object_distance {p.reach_object_distance} m; margins: joints "
+          f"{model.joint_margin} rad, links to object {model.clearance} m, sigma_min {model.sigma_min}")
+    failures = 0
+    for i in range(s.team.n_robots):
+        t0 = time.perf_counter()
+        xs, ys, holds = reach_map(model, i, args.spacing)
+        u, g = model.outward(i), model.grasp_point(i)
+        v = np.array([-u[1], u[0]])
+        print(f"\nrobot {i} (x -> outward, rows y from {ys[-1]:+.2f} down to {ys[0]:+.2f} m, columns x from {xs[0]:+.2f} m):")
+        for r in range(len(ys) - 1, -1, -1):
+            row = ""
+            for c, x in enumerate(xs):
+                if np.hypot(x, ys[r]) > xs[-1]:
+                    row += " "
+                    continue
+                inside = in_band(s, model, i, g + x * u + ys[r] * v)
+                row += ("H" if holds[r, c] else "X") if inside else ("#" if holds[r, c] else ".")
+                failures += inside and not holds[r, c]
+            print(f"  {ys[r]:+.2f} {row}")
+        boundary = band_boundary(s, model, i)
+        bad = [b for b in boundary if not model.hold(i, b).ok]
+        failures += len(bad)
+        print(f"  boundary: {len(boundary) - len(bad)} of {len(boundary)} points hold"
+              + (f"; failing at {np.round(bad, 3).tolist()}" if bad else "") + f"  ({time.perf_counter() - t0:.0f} s)")
+    print("\nthe band " + ("passes" if failures == 0 else f"FAILS at {failures} points"))
+
+
+if __name__ == "__main__":
+    main()
