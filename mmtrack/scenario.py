@@ -229,7 +229,9 @@ class IKParams:
     rate_hz: float = Field(default=10.0, gt=0)
     max_iterations: int = Field(default=10, gt=0)
     base_tolerance: float = Field(default=0.25, ge=0)  # nu of line_passage:blim (m)
-    base_hold: float = Field(default=0.5, ge=0)  # m beyond the band within which the previous bases are held (mmtrack.ik)
+    # m beyond the band within which the previous bases are held (mmtrack.ik). 0: the paper's band alone,
+    # which the reach-band footprint plan lets the IK keep (benchmarks/ik_timing.py, README).
+    base_hold: float = Field(default=0.0, ge=0)
     collision_alpha: float = Field(default=200.0, gt=0)
     collision_d_safe: float = Field(default=0.05, gt=0)
     collision_weight: float = Field(default=1.0, ge=0)
