@@ -1,7 +1,9 @@
-"""Footprint planner solve time: the paper's scenario, then K (time steps) and N (robots).
+"""Footprint planner solve time: the paper's scenario, then K (time steps) and N (robots); then the
+two formulations (`paper`: line_passage:centroid; `reach`: the reach band) on seeds 0-2 and N = 2, 3, 4:
+feasibility, the bases' distances to their grasp points and to the object centre, and solve time.
 
-The object trajectory is the project's own stage 2 (MAPS^2 + smoothing, `mmtrack.plan.plan_object`),
-planned once. Run: `.venv/bin/python benchmarks/footprint_scaling.py [--quick]`.
+The object trajectories are the project's own stage 2 (MAPS^2 + smoothing, `mmtrack.plan.plan_object`),
+planned once per seed; no re-planning here. Run: `.venv/bin/python benchmarks/footprint_scaling.py [--quick]`.
 """
 from __future__ import annotations
 
@@ -15,6 +17,18 @@ from mmtrack.plan import plan_object
 from mmtrack.scenario import load_scenario
 
 DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def formulation_row(scenario, p_WO, **footprint) -> str:
+    """One plan: its distances base to grasp point and base to object centre, or why it is infeasible."""
+    s = dataclasses.replace(scenario, footprint=dataclasses.replace(scenario.footprint, **footprint))
+    t0 = time.perf_counter()
+    try:
+        r = plan_footprints(s, p_WO).report
+    except FootprintInfeasible as e:
+        return f"{time.perf_counter() - t0:6.1f} s  infeasible: {e}"
+    return (f"{r.total_time_s:6.1f} s  base-grasp <= {r.max_grasp_distance_m:.2f} m, base-object >= {r.min_object_distance_m:.2f} m, "
+            f"centroid error <= {r.max_centroid_error_m:.2f} m")
 
 
 def timed(scenario, p_WO, **footprint) -> str:
@@ -43,6 +57,13 @@ def main() -> None:
     if not args.quick:
         quick = load_scenario(DATA / "quick.yaml")
         print(f"quick scenario, unicycle bases: {timed(quick, plan_object(quick).object_trajectory, holonomic=False)}")
+    for seed in (0,) if args.quick else (0, 1, 2):
+        p_seed = p_WO if seed == base.seed else plan_object(base, seed).object_trajectory
+        for N in (2, 3, 4):
+            team = dataclasses.replace(base.team, n_robots=N)
+            for formulation in ("paper", "reach"):
+                row = formulation_row(dataclasses.replace(base, team=team), p_seed, formulation=formulation)
+                print(f"seed {seed}, N = {N}, {formulation:5s}: {row}")
 
 
 if __name__ == "__main__":
