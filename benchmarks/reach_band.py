@@ -7,7 +7,13 @@ positions inside the band `footprint.reach_max` / `footprint.reach_object_distan
 ('H' holds, 'X' does not: a hole in the band). Then the band's boundary, point by point. The band
 passes when no 'X' and no boundary point fails.
 
-Run: `.venv/bin/python benchmarks/reach_band.py [SCENARIO] [--spacing M]` (about a minute per robot).
+`--along-plan` instead runs the online IK alone along the scenario's offline plan (every update
+warm-started from the previous target, `mmtrack.ik.run_references`): flagged updates, how far the
+bases go from their plan (per axis, the paper's band b_ref +- nu, and Euclidean), the share of
+updates with every base within nu, and where the bases end up relative to their grasp points.
+
+Run: `.venv/bin/python benchmarks/reach_band.py [SCENARIO] [--spacing M] [--along-plan]` (about a
+minute per robot; the IK along the paper's plan two to four minutes).
 """
 from __future__ import annotations
 
@@ -17,18 +23,47 @@ from pathlib import Path
 
 import numpy as np
 
+from mmtrack.formation import R_WO_yaw, grasp_points_O
+from mmtrack.ik import OnlineIK, run_references
+from mmtrack.plan import plan_offline
 from mmtrack.reach import ReachModel, band_boundary, in_band, reach_map
-from mmtrack.scenario import load_scenario
+from mmtrack.scenario import Scenario, load_scenario
 
 DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def along_plan(s: Scenario) -> None:
+    """The online IK alone along the offline plan; prints what it did with the bases."""
+    plan = plan_offline(s)
+    refs = plan.samples(1.0 / s.ik.rate_hz)
+    ik = OnlineIK(s)
+    t0 = time.perf_counter()
+    records = run_references(ik, refs)
+    b = np.array([r.q_des[ik.b_cols].reshape(-1, 2) for r in records])
+    p = np.array([r.p_WO for r in records])
+    axis, euclid = np.abs(b - refs.b).max(axis=-1), np.linalg.norm(b - refs.b, axis=-1)
+    nu = s.ik.base_tolerance
+    g = p[:, None, :2] + grasp_points_O(s)[:, :2] @ R_WO_yaw(np.radians(s.object.yaw_deg)).T
+    print(f"{s.name}: IK along the plan, base_hold {s.ik.base_hold} m, nu {nu} m, {len(records)} updates "
+          f"({time.perf_counter() - t0:.0f} s), {len(plan.replans)} re-plans of the object")
+    print(f"  flagged updates: {sum(not r.success for r in records)}")
+    print(f"  bases from their plan: per axis <= {axis.max():.3f} m, Euclidean <= {euclid.max():.3f} m")
+    print(f"  share of updates with every base within nu: per axis {np.mean((axis <= nu + 1e-9).all(axis=1)):.3f}, "
+          f"Euclidean {np.mean((euclid <= nu).all(axis=1)):.3f}")
+    print(f"  bases to their grasp points {np.linalg.norm(b - g, axis=-1).min():.2f}-{np.linalg.norm(b - g, axis=-1).max():.2f} m, "
+          f"to the object centre >= {np.linalg.norm(b - p[:, None, :2], axis=-1).min():.2f} m")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default=str(DATA / "paper.yaml"))
     ap.add_argument("--spacing", type=float, default=0.05, help="grid spacing (m)")
+    ap.add_argument("--along-plan", action="store_true", help="the online IK along the offline plan instead")
     args = ap.parse_args()
     s = load_scenario(args.scenario)
+    if args.along_plan:
+        along_plan(s)
+        return
     model = ReachModel(s)
     p = s.footprint
     print(f"{s.name}: band reach_max {p.reach_max} m, reach_object_distance {p.reach_object_distance} m; margins: joints "
