@@ -216,6 +216,18 @@ class FootprintParams:
     min_base_distance: float = Field(default=0.7, gt=0)
     holonomic: bool = True
     max_yaw_rate_deg: float = Field(default=45.0, gt=0)  # nonholonomic bases: |theta[k+1] - theta[k]| <= rate * T / K
+    # What anchors the bases to the object (mmtrack.footprint): `paper` is eq_passage:opt as written,
+    # the centroid within centroid_tolerance of the object (line_passage:centroid); `reach` replaces
+    # that row by the reach band measured on the Panda (mmtrack.reach, benchmarks/reach_band.py):
+    # each base within reach_max of its grasp point and at least reach_object_distance from the
+    # object centre (the arm does not reach over the object, the base is not under it).
+    formulation: Literal["paper", "reach"] = "reach"
+    reach_max: float = Field(default=0.70, gt=0)
+    reach_object_distance: float = Field(default=0.55, ge=0)
+    # Footprint-aware re-planning (mmtrack.plan.plan_offline): at most max_replans re-plans of the
+    # object, each asking replan_clearance_step m more clearance from the obstacle the bases could not pass.
+    max_replans: int = Field(default=3, ge=0)
+    replan_clearance_step: float = Field(default=0.3, gt=0)
 
 
 @dataclass(config=_STRICT)
@@ -225,7 +237,9 @@ class IKParams:
     rate_hz: float = Field(default=10.0, gt=0)
     max_iterations: int = Field(default=10, gt=0)
     base_tolerance: float = Field(default=0.25, ge=0)  # nu of line_passage:blim (m)
-    base_hold: float = Field(default=0.5, ge=0)  # m beyond the band within which the previous bases are held (mmtrack.ik)
+    # m beyond the band within which the previous bases are held (mmtrack.ik). 0: the paper's band alone,
+    # which the reach-band footprint plan lets the IK keep (benchmarks/ik_timing.py, README).
+    base_hold: float = Field(default=0.0, ge=0)
     collision_alpha: float = Field(default=200.0, gt=0)
     collision_d_safe: float = Field(default=0.05, gt=0)
     collision_weight: float = Field(default=1.0, ge=0)
