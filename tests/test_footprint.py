@@ -25,7 +25,7 @@ from mmtrack.geometry import signed_distance_polygon
 from mmtrack.plan import plan_offline
 from mmtrack.reach import ReachModel, band_boundary
 from mmtrack.scenario import ScenarioError, load_scenario, scenario_from_dict
-from mmtrack.stl_parser import task_formula
+from mmtrack.task import task_formula
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCENARIOS = sorted(DATA.glob("*.yaml"))

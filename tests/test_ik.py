@@ -1,4 +1,5 @@
 """Online IK (eq_passage:ik): collision-cost gradients, a passage of data/quick.yaml, failure handling."""
+import dataclasses
 import math
 from pathlib import Path
 
@@ -127,14 +128,17 @@ def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
         assert b.cost_collision == pytest.approx(a.cost_collision, rel=1e-6, abs=1e-9)
 
 
-def test_bases_off_their_band_are_held_not_forced(ik, quick, passage_run):
-    """A plan that jumps 0.4 m away from the bases (beyond the band nu = 0.25 m) while the object
-    target stays does not break the solves: the bases are held (within `base_hold` beyond the band)
-    and move towards the plan as far as the arms, holding the object at its target, allow."""
+def test_bases_off_their_band_are_held_not_forced(quick, passage_run):
+    """With a hold (`ik.base_hold` 0.5 m; the default 0 is the paper's band alone), a plan that
+    jumps 0.4 m away from the bases (beyond the band nu = 0.25 m) while the object target stays does
+    not break the solves: the bases are held (within `base_hold` beyond the band) and move towards
+    the plan as far as the arms, holding the object at its target, allow."""
+    held = dataclasses.replace(quick, ik=dataclasses.replace(quick.ik, base_hold=0.5))
+    ik = OnlineIK(held)
     refs, records = passage_run
     k = 3  # before the passage: free space
     assert not records[k].collision_active
-    nu, hold = quick.ik.base_tolerance, quick.ik.base_hold
+    nu, hold = held.ik.base_tolerance, held.ik.base_hold
     b_plan = refs.b[k] + [0.4, 0.0]
     q = records[k - 1].q_des
     gaps = []
