@@ -1,4 +1,4 @@
-"""Command line: `mmtrack check|plan|run SCENARIO ...`.
+"""Command line: `mmtrack check|plan|run SCENARIO ...` and `mmtrack world --seed S ... --out FILE`.
 
 Exit codes: 0 success; 1 the run completed but failed the task (`run`); 2 user error;
 130 interrupted (Ctrl-C; what was logged is kept).
@@ -72,6 +72,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return outcome.exit_code
 
 
+# `mmtrack.worlds` names its arguments as the function does; the user typed these options.
+_WORLD_OPTIONS = {"seed": "--seed", "n_robots": "--n-robots", "passages": "--passages", "task_kind": "--task"}
+
+
+def _cmd_world(args: argparse.Namespace) -> int:
+    from mmtrack.worlds import build_world, write_world
+
+    try:
+        world = build_world(args.seed, args.n_robots, args.passages, args.task)
+        write_world(world, args.out, args.force)
+    except ScenarioError as e:
+        raise UserError(f"{_WORLD_OPTIONS.get(e.field, e.field)}: {e.reason}") from None
+    except FileExistsError as e:
+        raise UserError(str(e)) from None
+    s = world.scenario
+    print(f"{args.out}: {s['name']}, {len(s['obstacles'])} obstacles, horizon {s['task']['horizon']} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mmtrack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -98,6 +117,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="1: solve the IK ahead in a second process (default); 0: in this process")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("world", help="generate a scenario: K barriers with one passage each and a task from a template")
+    p.add_argument("--seed", type=int, required=True, help="the world's seed (same seed, same file)")
+    p.add_argument("--n-robots", type=int, required=True, help="team size: 2, 3 or 4")
+    p.add_argument("--passages", type=int, required=True, help="number of barriers, one passage each (1 to 6)")
+    p.add_argument("--task", default="sequence",
+                   help="task template: sequence (default), eventually, until, either, patrol or mixed")
+    p.add_argument("--out", type=Path, required=True, help="scenario file to write (YAML)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=_cmd_world)
     return parser
 
 

@@ -1,0 +1,227 @@
+"""Generated worlds (`mmtrack world`): every one passes `mmtrack check`, its passages are narrower than
+the formation and wide enough for a base, its task is satisfiable, the file is the same for the same
+seed, and sequence/eventually worlds plan end to end."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import yaml
+
+from mmtrack.checks import check_scenario
+from mmtrack.cli import main
+from mmtrack.footprint import scenario_superellipses
+from mmtrack.formation import nominal_base_offsets_O
+from mmtrack.plan import plan_offline
+from mmtrack.scenario import FootprintParams, Scenario, ScenarioError, load_scenario
+from mmtrack.smoothing import sample_trajectory
+from mmtrack.stl import dense_robustness, predicates
+from mmtrack.stl_parser import task_formula
+from mmtrack.worlds import TASK_KINDS, WAYPOINT_CLEARANCE, base_corridor, build_world, generate_world, polygon_distance
+
+# Every (N, K, task kind), each with its own seed.
+CASES = [(i, n, k, kind) for i, (n, k, kind) in enumerate(itertools.product((2, 3, 4), (1, 2, 3), TASK_KINDS))]
+
+
+def barriers(s: Scenario) -> list[list]:
+    """The obstacles of each barrier (named b<k>_...), in order."""
+    out = []
+    for obs in s.obstacles:
+        if obs.name.startswith("b") and obs.name.split("_")[0][1:].isdigit():
+            k = int(obs.name.split("_")[0][1:])
+            out += [[] for _ in range(k - len(out))]
+            out[k - 1].append(obs)
+    return out
+
+
+def passage(pieces: list) -> tuple[float, float, float]:
+    """(narrowest width, centre y, x of the barrier's middle) of the one gap in a barrier, measured
+    between its pieces; asserts the pieces span the workspace's y range but for that gap."""
+    pieces = sorted(pieces, key=lambda o: o.footprint[:, 1].min())
+    gaps = [(polygon_distance(a.footprint, b.footprint), a, b) for a, b in zip(pieces, pieces[1:])]
+    open_ = [g for g in gaps if g[0] > 1e-9]
+    assert len(open_) == 1, [o.name for o in pieces]
+    width, below, above = open_[0]
+    x = np.concatenate([o.footprint[:, 0] for o in pieces])
+    return width, 0.5 * (below.footprint[:, 1].max() + above.footprint[:, 1].min()), 0.5 * (x.min() + x.max())
+
+
+def formation_extent_across_route(s: Scenario) -> float:
+    """Extent (m) in y of the nominal formation at the start, bases included (the route runs along +x)."""
+    y = nominal_base_offsets_O(s)[:, 1]
+    return float(y.max() - y.min() + 2 * s.team.base.radius)
+
+
+@pytest.mark.parametrize("seed,n,k,kind", CASES, ids=[f"s{c[0]}-n{c[1]}-k{c[2]}-{c[3]}" for c in CASES])
+def test_generated_world_passes_check(seed, n, k, kind):
+    world = build_world(seed, n, k, kind)
+    s = world.to_scenario()
+    lines = check_scenario(s)  # raises ScenarioError on any problem
+    assert lines[0].startswith(f"scenario 'gen-s{seed}-n{n}-k{k}-{kind}'")
+    assert s.team.n_robots == n and len(barriers(s)) == k
+
+    (x0, x1), (y0, y1) = s.workspace.x, s.workspace.y
+    base_with_margin = 2 * (s.team.base.radius + FootprintParams().obstacle_margin)
+    across = formation_extent_across_route(s)
+    for pieces in barriers(s):
+        assert min(o.footprint[:, 1].min() for o in pieces) == y0 and max(o.footprint[:, 1].max() for o in pieces) == y1
+        width, _, _ = passage(pieces)
+        assert 1.4 - 1e-9 <= width <= 1.8 + 1e-9
+        assert base_with_margin < width < across
+        assert all(o.height == 1.2 for o in pieces)
+
+    # Every reach predicate (under G, F, U, | or nesting) has a centre well away from the obstacles.
+    phi = task_formula(s)
+    centres = np.array([q.center for q in predicates(phi) if q.center is not None])
+    assert len(centres) >= k
+    assert s.clearance(centres).min() >= WAYPOINT_CLEARANCE
+    assert np.all((centres[:, 0] > x0 + 1.05) & (centres[:, 0] < x1 - 1.05) & (centres[:, 1] > y0 + 1.05) & (centres[:, 1] < y1 - 1.05))
+
+    # The task is satisfiable: the generator's witness along the route satisfies phi, clearance
+    # included, at the route's speed (so well below max_object_speed).
+    rob = dense_robustness(phi, world.witness, 0.0, s.task.horizon, 0.05)
+    assert rob.value > 0.05, rob.describe_failing()
+    t = np.linspace(0.0, s.task.horizon, 10001)
+    speed = np.linalg.norm(np.diff(world.witness(t), axis=0), axis=1) / np.diff(t)
+    assert speed.max() <= 0.2 + 1e-9 < s.task.max_object_speed
+    np.testing.assert_allclose(world.witness(np.array([0.0]))[0], s.object.start)
+
+
+def test_templates_use_their_operators():
+    formula = {kind: generate_world(3, 3, 2, kind)["task"]["formula"] for kind in TASK_KINDS}
+    assert all("G[0, " in f and "clearance >= 0.4" in f for f in formula.values())
+    assert formula["sequence"].count("G[") == 3 and "F[" not in formula["sequence"]
+    assert "F[" in formula["eventually"] and " U[" not in formula["eventually"]
+    assert "(clearance >= 0.4) U[" in formula["until"]
+    assert " | " in formula["either"]
+    assert "(F[0, " in formula["patrol"] and "(G[0, 3](" in formula["patrol"]
+    assert "_split" in str(generate_world(3, 3, 2, "either")["obstacles"])
+    mixed = [generate_world(seed, 3, 3, "mixed")["task"]["formula"] for seed in range(6)]
+    assert len(set(mixed)) == 6 and any(" | " in f for f in mixed) and any("(F[0, " in f for f in mixed)
+
+
+def test_same_seed_same_file_different_seed_different_world(tmp_path, capsys):
+    args = ["world", "--seed", "11", "--n-robots", "3", "--passages", "2", "--task", "mixed"]
+    assert main(args + ["--out", str(tmp_path / "a.yaml")]) == 0
+    assert main(args + ["--out", str(tmp_path / "b.yaml")]) == 0
+    assert (tmp_path / "a.yaml").read_bytes() == (tmp_path / "b.yaml").read_bytes()
+    worlds = [generate_world(seed, 3, 2, "sequence") for seed in range(8)]
+    assert len({yaml.safe_dump(w["obstacles"]) for w in worlds}) == 8
+    assert len({w["task"]["formula"] for w in worlds}) == 8
+
+
+def test_team_size_changes_only_the_team():
+    worlds = [generate_world(5, n, 2, "either") for n in (2, 3, 4)]
+    for w in worlds[1:]:
+        assert {k: v for k, v in w.items() if k not in ("team", "name")} == \
+            {k: v for k, v in worlds[0].items() if k not in ("team", "name")}
+    assert [w["team"]["n_robots"] for w in worlds] == [2, 3, 4]
+
+
+def test_file_is_commented_and_loads_back(tmp_path):
+    world = build_world(2, 4, 3, "patrol")
+    text = world.to_yaml()
+    assert yaml.safe_load(text) == world.scenario
+    assert "mmtrack world --seed 2 --n-robots 4 --passages 3 --task patrol" in text
+    assert text.count("# Barrier ") == 3 and "m wide at its narrowest" in text
+    path = tmp_path / "w.yaml"
+    path.write_text(text)
+    s = load_scenario(path)
+    assert s.name == "gen-s2-n4-k3-patrol" and s.seed == 2
+    assert s.footprint.n_steps == s.task.horizon and s.maps2.descent_margin == 0.3
+
+
+def test_cli_writes_refuses_and_overwrites(tmp_path, capsys):
+    out = tmp_path / "sub" / "world.yaml"
+    args = ["world", "--seed", "4", "--n-robots", "2", "--passages", "1", "--out", str(out)]
+    assert main(args) == 0
+    assert "gen-s4-n2-k1-sequence" in capsys.readouterr().out
+    first = out.read_bytes()
+    assert load_scenario(out).task.formula.startswith("G[")
+    out.write_text("mine")
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err == f"mmtrack: error: --out: {out} exists; use --force to overwrite it\n"
+    assert out.read_text() == "mine"
+    assert main(args + ["--force"]) == 0
+    assert out.read_bytes() == first
+    assert sorted(p.name for p in out.parent.iterdir()) == ["world.yaml"]  # no temporary file left
+
+
+@pytest.mark.parametrize("option,value,message", [
+    ("--passages", "0", "must be between 1 and 6, got 0"),
+    ("--n-robots", "5", "must be 2, 3 or 4, got 5"),
+    ("--task", "zigzag", "must be one of sequence, eventually, until, either, patrol, mixed, got 'zigzag'"),
+    ("--seed", "-3", "must be a non-negative integer, got -3"),
+])
+def test_cli_bad_option_is_one_line(tmp_path, capsys, option, value, message):
+    args = {"--seed": "1", "--n-robots": "3", "--passages": "2", "--task": "sequence"}
+    args[option] = value
+    out = tmp_path / "w.yaml"
+    assert main(["world", *itertools.chain(*args.items()), "--out", str(out)]) == 2
+    assert capsys.readouterr().err == f"mmtrack: error: {option}: {message}\n"
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_help_names_every_task_kind(capsys):
+    with pytest.raises(SystemExit):
+        main(["world", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert all(kind in help_text for kind in TASK_KINDS)
+
+
+def test_generator_parameters():
+    s = build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75), clearance=0.45).to_scenario()
+    assert all(1.7 - 1e-9 <= passage(pieces)[0] <= 1.75 + 1e-9 for pieces in barriers(s))
+    assert "clearance >= 0.45" in s.task.formula
+    assert "passage_width=(1.7, 1.75)" in build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75)).to_yaml()
+    with pytest.raises(ScenarioError, match="^passage_wide: unknown world parameter"):
+        build_world(7, 3, 3, passage_wide=(1.5, 1.6))
+    with pytest.raises(ScenarioError, match=r"^passage_width: needs 0 <= lo <= hi"):
+        build_world(7, 3, 3, passage_width=(1.8, 1.5))
+    with pytest.raises(ScenarioError, match="^passage_width: a 1.4 m passage leaves a base centre"):
+        build_world(7, 3, 3, passage_width=(1.4, 1.4), base_corridor=0.7)
+
+
+@pytest.mark.parametrize("seed,n,k,kind", [(0, 3, 3, "sequence"), (1, 2, 2, "either")])
+def test_bases_have_room_between_the_planners_super_ellipses(seed, n, k, kind):
+    """Measured on the footprint planner's own model of every obstacle, walls included."""
+    s = build_world(seed, n, k, kind).to_scenario()
+    ses = scenario_superellipses(s)
+    for pieces in barriers(s):
+        _, y_pass, _ = passage(pieces)
+        x = np.concatenate([o.footprint[:, 0] for o in pieces])
+        assert base_corridor(ses, (x.min(), x.max()), y_pass) >= 0.6 - 0.01
+
+
+def crossings_inside_passages(s: Scenario, traj) -> None:
+    """The object crosses each barrier's middle inside its gap, with the task's clearance."""
+    t = np.linspace(traj.start_time(), traj.end_time(), 20001)
+    p = sample_trajectory(traj, t)
+    for pieces in barriers(s):
+        width, y_pass, x_mid = passage(pieces)
+        i = np.flatnonzero(np.diff(np.sign(p[:, 0] - x_mid)))
+        assert len(i) >= 1
+        assert np.all(np.abs(p[i, 1] - y_pass) <= width / 2 - 0.4 + 0.01)
+
+
+def test_a_small_world_plans():
+    s = build_world(1, 3, 1, "sequence").to_scenario()
+    plan = plan_offline(s)
+    summary = plan.summary()
+    assert summary["stl_robustness_plan"] > 0 and summary["min_superellipse_margin"] >= -1e-6
+    crossings_inside_passages(s, plan.object.object_trajectory)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed,n,k,kind", [(10, 2, 2, "sequence"), (11, 3, 3, "sequence"), (12, 4, 2, "sequence"),
+                                           (13, 2, 3, "eventually"), (14, 3, 2, "eventually"), (15, 4, 1, "eventually")])
+def test_sequence_and_eventually_worlds_plan(seed, n, k, kind):
+    s = build_world(seed, n, k, kind).to_scenario()
+    plan = plan_offline(s)
+    summary = plan.summary()
+    assert summary["stl_robustness_plan"] > 0
+    assert summary["min_superellipse_margin"] >= -1e-6 and summary["min_base_distance_m"] >= 0.7 - 1e-6
+    assert summary["min_clearance_m"] >= 0.4
+    crossings_inside_passages(s, plan.object.object_trajectory)
