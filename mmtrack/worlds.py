@@ -10,7 +10,8 @@ Layout (world frame, m). The object travels along +x through a rectangular works
 triangle, trapezoid, pentagon or hexagon tips, mirrored), `passage_width` wide at its narrowest:
 less than the nominal formation's extent across the route, so the team has to reconfigure. The
 footprint planner sees each piece as an axis-aligned super-ellipse around it grown by a base's
-radius; the passage is widened (within the range) until those leave a base centre `base_corridor`.
+radius; the passage is widened (within the range) until those leave a base centre `base_corridor`
+and the band in which the object keeps the task's clearance.
 The other pieces are boxes of at most 2 m along y: a long box's super-ellipse bulges beyond its
 ends by ~19 % of its half-length and would close the passage. After each barrier stands a waypoint
 (the goal after the last), >= 1.5 m from every obstacle; each passage lies on the straight line
@@ -27,7 +28,6 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field, fields, replace
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +46,7 @@ EDGE_MARGIN = 1.6  # m, object start and goal to the workspace's x ends (the for
 WAYPOINT_CLEARANCE = 1.5  # m, every waypoint to every obstacle
 ROUTE_SLOPE = 0.12  # max |dy/dx| of the straight line between consecutive waypoints
 WALL_PIECE = 2.0  # m, longest barrier box along y
+BAND_MARGIN = 0.05  # m, the bases' corridor beyond the band where the object keeps its clearance, each side
 GATE_MARGIN = 0.3  # m, where the witness enters and leaves a passage, before and after the barrier
 PATROL_DISTANCE = 2.0  # m, goal to patrol point
 FORMATION = {"formation_radius": 0.75, "grasp_radius": 0.18}
@@ -67,7 +68,7 @@ class WorldParams:
     region_length: tuple[float, float] = (3.6, 4.4)  # m, barrier face to face (the waypoint halfway)
     route_speed: float = 0.2  # m/s, the object's mean speed along the route, for the windows
     passage_time: float = 4.0  # s added to each leg through a passage (the team slows to reconfigure)
-    clearance: float = 0.4  # m, the task's G[0, T](clearance >= c)
+    clearance: float = 0.5  # m, the task's G[0, T](clearance >= c), the paper's
     reach_radius: float = 0.25  # m, eps of the reach predicates norm(p - w) <= eps
     window_slack: float = 4.0  # s, half-width of F and U windows around the nominal arrival
     dwell: float = 3.0  # s, c of F[a, b](G[0, c](reach w)) (patrol's waypoints)
@@ -227,19 +228,12 @@ def _rect(x0: float, x1: float, y0: float, y1: float) -> list[list[float]]:
     return [[_num(x0), _num(y0)], [_num(x1), _num(y0)], [_num(x1), _num(y1)], [_num(x0), _num(y1)]]
 
 
-@lru_cache(maxsize=256)
-def _superellipse_at_origin(vertices: tuple[tuple[float, float], ...]) -> SuperEllipse:
+def planner_superellipses(polygons: list) -> list[SuperEllipse]:
+    """The footprint planner's super-ellipses of `polygons` (its default margin and exponent), fitted
+    where they stand, as `scenario_superellipses` does (the fit's result depends on the position)."""
     fp = FootprintParams()
-    return fit_superellipse("", np.array(vertices), BASE_RADIUS + fp.obstacle_margin, fp.superellipse_exponent)
-
-
-def planner_superellipse(polygon: np.ndarray) -> SuperEllipse:
-    """The footprint planner's super-ellipse of `polygon` (its default margin and exponent), fitted
-    once per shape: the fit commutes with translations, and widening a passage moves its pieces."""
-    polygon = np.asarray(polygon, float)
-    origin = polygon[0]
-    se = _superellipse_at_origin(tuple(map(tuple, np.round(polygon - origin, 9))))
-    return replace(se, center=se.center + origin, polygon=se.polygon + origin)
+    offset = BASE_RADIUS + fp.obstacle_margin
+    return [fit_superellipse("", counter_clockwise(np.array(v, float)), offset, fp.superellipse_exponent) for v in polygons]
 
 
 def base_corridor(ses: list[SuperEllipse], x_range: tuple[float, float], y_pass: float) -> float:
@@ -272,14 +266,15 @@ class _Barrier:
 
 def _barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: float, p: WorldParams,
              rng: np.random.Generator) -> _Barrier:
-    """Barrier k: the width is drawn in `passage_width` and widened, up to the range's top, until the
-    planner's super-ellipses leave a base centre `base_corridor`; failing that the shape's
-    proportions are redrawn, and as a last resort the passage is square at the widest."""
+    """Barrier k, its passage centred at y_pass. The planner's super-ellipses of the gap pieces must
+    leave a base centre `base_corridor`, and more than the band in which the object centre keeps
+    the task's clearance (plus BAND_MARGIN each side): the bases' centroid follows the object. The
+    width, drawn in `passage_width`, is widened up to the range's top; where that cannot help the
+    shape's proportions are redrawn; as a last resort the passage is square at the widest."""
     (x0, x1), xc = x, 0.5 * (x[0] + x[1])
-    lengths = rng.uniform(1.0, 1.5, size=2)  # of the gap pieces along y, lower and upper
-    w, form = rng.uniform(*p.passage_width), rng.uniform()
+    hi = p.passage_width[1]
 
-    def build(shape: str, w: float) -> list[dict]:
+    def build(shape: str, w: float, form: float, lengths: np.ndarray) -> list[dict]:
         out = []
         for side, sign, length in (("lower", -1.0, lengths[0]), ("upper", 1.0, lengths[1])):
             y_near = y_pass + sign * w / 2
@@ -292,22 +287,33 @@ def _barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: f
             n_walls = math.ceil(abs(rest) / WALL_PIECE - 1e-9)
             edges = [y_far + rest * i / max(n_walls, 1) for i in range(n_walls + 1)]
             for i in range(n_walls):
-                lo, hi = sorted((edges[i], edges[i + 1]))
-                out.append({"name": f"b{k}_wall_{side}{i + 1}", "height": OBSTACLE_HEIGHT, "polygon": _rect(x0, x1, lo, hi)})
+                y0, y1 = sorted((edges[i], edges[i + 1]))
+                out.append({"name": f"b{k}_wall_{side}{i + 1}", "height": OBSTACLE_HEIGHT, "polygon": _rect(x0, x1, y0, y1)})
         return out
 
-    for shape_i, w_fixed in [(shape, None)] * 12 + [("square", p.passage_width[1])]:
-        w = round(w if w_fixed is None else w_fixed, 2)
-        pieces = build(shape_i, w)
-        gap = [planner_superellipse(o["polygon"]) for o in pieces if o["name"].startswith(f"b{k}_{shape_i}_")]
-        corridor = base_corridor(gap, x, y_pass)
-        if corridor >= p.base_corridor:
-            return _Barrier(x, y_pass, shape_i, w, corridor, pieces)
-        if w >= p.passage_width[1]:
-            form = rng.uniform()
-        w = min(w + p.base_corridor - corridor + 0.01, p.passage_width[1])
-    raise ScenarioError("passage_width", f"a {w} m passage leaves a base centre {corridor:.2f} m between the "
-                        f"footprint planner's super-ellipses, less than base_corridor {p.base_corridor} m")
+    def corridor_of(shape: str, pieces: list[dict]) -> float:
+        gap = planner_superellipses([o["polygon"] for o in pieces if o["name"].startswith(f"b{k}_{shape}_")])
+        return base_corridor(gap, x, y_pass)
+
+    w, form, lengths = rng.uniform(*p.passage_width), rng.uniform(), rng.uniform(1.0, 1.5, size=2)
+    for _ in range(12):
+        w = round(w, 2)
+        pieces = build(shape, w, form, lengths)
+        corridor = corridor_of(shape, pieces)
+        band = w - 2 * p.clearance + 2 * BAND_MARGIN
+        if corridor >= max(p.base_corridor, band):
+            return _Barrier(x, y_pass, shape, w, corridor, pieces)
+        if corridor < band or w >= hi:  # widening does not help: other proportions
+            form, lengths = rng.uniform(), rng.uniform(1.0, 1.5, size=2)
+        else:
+            w = min(w + p.base_corridor - corridor + 0.01, hi)
+    pieces = build("square", hi, form, lengths)
+    corridor = corridor_of("square", pieces)
+    if corridor >= max(p.base_corridor, hi - 2 * p.clearance + 2 * BAND_MARGIN):
+        return _Barrier(x, y_pass, "square", hi, corridor, pieces)
+    raise ScenarioError("passage_width", f"a {hi} m square passage leaves a base centre {corridor:.2f} m between the "
+                        f"footprint planner's super-ellipses: less than base_corridor {p.base_corridor} m or than "
+                        f"the object's band at clearance {p.clearance} m")
 
 
 # ------------------------------------------------------------------ the generator

@@ -90,10 +90,10 @@ def test_generated_world_passes_check(seed, n, k, kind):
 
 def test_templates_use_their_operators():
     formula = {kind: generate_world(3, 3, 2, kind)["task"]["formula"] for kind in TASK_KINDS}
-    assert all("G[0, " in f and "clearance >= 0.4" in f for f in formula.values())
+    assert all("G[0, " in f and "clearance >= 0.5" in f for f in formula.values())
     assert formula["sequence"].count("G[") == 3 and "F[" not in formula["sequence"]
     assert "F[" in formula["eventually"] and " U[" not in formula["eventually"]
-    assert "(clearance >= 0.4) U[" in formula["until"]
+    assert "(clearance >= 0.5) U[" in formula["until"]
     assert " | " in formula["either"]
     assert "(F[0, " in formula["patrol"] and "(G[0, 3](" in formula["patrol"]
     assert "_split" in str(generate_world(3, 3, 2, "either")["obstacles"])
@@ -172,16 +172,16 @@ def test_help_names_every_task_kind(capsys):
 
 
 def test_generator_parameters():
-    s = build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75), clearance=0.45).to_scenario()
+    s = build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75), clearance=0.55).to_scenario()
     assert all(1.7 - 1e-9 <= passage(pieces)[0] <= 1.75 + 1e-9 for pieces in barriers(s))
-    assert "clearance >= 0.45" in s.task.formula
+    assert "clearance >= 0.55" in s.task.formula
     assert "passage_width=(1.7, 1.75)" in build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75)).to_yaml()
     with pytest.raises(ScenarioError, match="^passage_wide: unknown world parameter"):
         build_world(7, 3, 3, passage_wide=(1.5, 1.6))
     with pytest.raises(ScenarioError, match=r"^passage_width: needs 0 <= lo <= hi"):
         build_world(7, 3, 3, passage_width=(1.8, 1.5))
-    with pytest.raises(ScenarioError, match="^passage_width: a 1.4 m passage leaves a base centre"):
-        build_world(7, 3, 3, passage_width=(1.4, 1.4), base_corridor=0.7)
+    with pytest.raises(ScenarioError, match=r"^passage_width: a 1.4 m square passage leaves a base centre 0\.\d\d m between"):
+        build_world(7, 3, 3, passage_width=(1.4, 1.4), base_corridor=0.8)
 
 
 @pytest.mark.parametrize("seed,n,k,kind", [(0, 3, 3, "sequence"), (1, 2, 2, "either")])
@@ -190,20 +190,22 @@ def test_bases_have_room_between_the_planners_super_ellipses(seed, n, k, kind):
     s = build_world(seed, n, k, kind).to_scenario()
     ses = scenario_superellipses(s)
     for pieces in barriers(s):
-        _, y_pass, _ = passage(pieces)
+        width, y_pass, _ = passage(pieces)
         x = np.concatenate([o.footprint[:, 0] for o in pieces])
-        assert base_corridor(ses, (x.min(), x.max()), y_pass) >= 0.6 - 0.01
+        corridor = base_corridor(ses, (x.min(), x.max()), y_pass)
+        # 0.6 m, and wider than the band where the object keeps 0.5 m of clearance, 5 cm each side
+        assert corridor >= max(0.6, width - 2 * 0.5 + 2 * 0.05) - 0.01
 
 
 def crossings_inside_passages(s: Scenario, traj) -> None:
-    """The object crosses each barrier's middle inside its gap, with the task's clearance."""
+    """The object crosses each barrier's middle inside its gap, with the task's clearance (0.5 m)."""
     t = np.linspace(traj.start_time(), traj.end_time(), 20001)
     p = sample_trajectory(traj, t)
     for pieces in barriers(s):
         width, y_pass, x_mid = passage(pieces)
         i = np.flatnonzero(np.diff(np.sign(p[:, 0] - x_mid)))
         assert len(i) >= 1
-        assert np.all(np.abs(p[i, 1] - y_pass) <= width / 2 - 0.4 + 0.01)
+        assert np.all(np.abs(p[i, 1] - y_pass) <= width / 2 - 0.5 + 0.01)
 
 
 def test_a_small_world_plans():
@@ -223,5 +225,5 @@ def test_sequence_and_eventually_worlds_plan(seed, n, k, kind):
     summary = plan.summary()
     assert summary["stl_robustness_plan"] > 0
     assert summary["min_superellipse_margin"] >= -1e-6 and summary["min_base_distance_m"] >= 0.7 - 1e-6
-    assert summary["min_clearance_m"] >= 0.4
+    assert summary["min_clearance_m"] >= 0.5
     crossings_inside_passages(s, plan.object.object_trajectory)
