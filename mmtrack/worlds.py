@@ -8,12 +8,13 @@ Layout (world frame, m). The object travels along +x through a rectangular works
 [0, L] x [-H/2, H/2]. K barriers span the workspace in y, each a row of convex prisms 1.2 m high
 (the paper's) with one passage: the two pieces bordering the gap give it its shape (square,
 triangle, trapezoid, pentagon or hexagon tips, mirrored), `passage_width` wide at its narrowest:
-less than the nominal formation's extent across the route, so the team has to reconfigure. The
+less than the nominal formation's extent across the route for 3 and 4 robots, who have to
+reconfigure (a pair stands fore and aft and passes in line; see `WorldParams`). The
 footprint planner sees each piece as an axis-aligned super-ellipse around it grown by a base's
 radius; the passage is widened (within the range) until those leave a base centre `base_corridor`
-and the band in which the object keeps the task's clearance.
-The other pieces are boxes of at most 2 m along y: a long box's super-ellipse bulges beyond its
-ends by ~19 % of its half-length and would close the passage. After each barrier stands a waypoint
+and the band in which the object keeps the task's clearance. The other pieces are boxes of at
+most 2 m along y: a long box's super-ellipse bulges beyond its ends by ~19 % of its half-length
+and would close the passage. After each barrier stands a waypoint
 (the goal after the last), >= 1.5 m from every obstacle; each passage lies on the straight line
 between the waypoints around it, which rises at most 0.12 m per m of x, so the planners' straight
 segments cross it near its centre line. Free-standing obstacles stand away from every route.
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.footprint import SuperEllipse, fit_superellipse
-from mmtrack.geometry import counter_clockwise, signed_distance_polygon
+from mmtrack.geometry import counter_clockwise
 from mmtrack.scenario import FootprintParams, Scenario, ScenarioError, scenario_from_dict
 
 TASK_KINDS = ("sequence", "eventually", "until", "either", "patrol", "mixed")
@@ -51,10 +52,6 @@ GATE_MARGIN = 0.3  # m, where the witness enters and leaves a passage, before an
 PATROL_DISTANCE = 2.0  # m, goal to patrol point
 FORMATION = {"formation_radius": 0.75, "grasp_radius": 0.18}
 BASE_RADIUS = 0.3  # m, the scenario default
-# Bearing of robot 0 (deg) such that the formation is wider across the route (+x) than any passage.
-# Two robots stand at 60 deg, not 90: side by side, the footprint planner's warm start (the nominal
-# formation carried along) is symmetric about the passage and SNOPT finds no side to turn to.
-FORMATION_ANGLE_DEG = {2: 60.0, 3: 0.0, 4: 0.0}
 
 
 @dataclass(frozen=True)
@@ -73,6 +70,10 @@ class WorldParams:
     window_slack: float = 4.0  # s, half-width of F and U windows around the nominal arrival
     dwell: float = 3.0  # s, c of F[a, b](G[0, c](reach w)) (patrol's waypoints)
     free_obstacles: tuple[int, int] = (0, 2)  # how many free-standing obstacles (inclusive range)
+    # team.formation_angle_deg. 0 makes 3 and 4 robots widest across the route (+x) and puts a pair
+    # fore and aft, in line with the passages: the footprint planner does not turn a pair reliably
+    # (measured, `either` worlds, one alternative: 16/16 planned at 0 deg, 7/16 at 90, 4/16 at 60).
+    formation_angle_deg: float = 0.0
 
     def problem(self) -> tuple[str, str] | None:
         """(field, reason) of the first inconsistent parameter, or None."""
@@ -178,17 +179,13 @@ def _flow(v) -> str:
     return repr(v) if isinstance(v, float) else str(v)
 
 
-def formation_extent_across(n_robots: int, angle_deg: float) -> float:
-    """Extent (m) in y of the nominal formation, bases included, at object yaw 0: across the route."""
+def formation_extent(n_robots: int, angle_deg: float) -> tuple[float, float]:
+    """Extents (m) in x and in y (along and across the route) of the nominal formation at object
+    yaw 0, bases included."""
     th = math.radians(angle_deg) + 2 * np.pi * np.arange(n_robots) / n_robots
-    y = FORMATION["formation_radius"] * np.sin(th)
-    return float(y.max() - y.min() + 2 * BASE_RADIUS)
-
-
-def polygon_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Distance (m) between two disjoint convex polygons (M, 2) and (P, 2); 0 if they touch."""
-    a, b = counter_clockwise(a), counter_clockwise(b)
-    return float(max(0.0, min(signed_distance_polygon(a, b).min(), signed_distance_polygon(b, a).min())))
+    b = FORMATION["formation_radius"] * np.stack([np.cos(th), np.sin(th)], axis=1)
+    along, across = b.max(axis=0) - b.min(axis=0) + 2 * BASE_RADIUS
+    return float(along), float(across)
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -442,7 +439,8 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
         obstacles += free
 
     formula, horizon, task_notes, times, xy = _task(p, start, stations, legs)
-    angle = FORMATION_ANGLE_DEG[n_robots]
+    along, across = formation_extent(n_robots, p.formation_angle_deg)
+    widest = max(b.width for b in barriers)
     scenario = {
         "name": f"gen-s{seed}-n{n_robots}-k{K}-{task_kind}",
         "seed": int(seed),
@@ -450,7 +448,7 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
         "obstacles": obstacles,
         "object": {"size": [0.5, 0.5, 0.1], "mass": 2.0, "start": [*map(float, start), OBJECT_HEIGHT], "yaw_deg": 0},
         "team": {"n_robots": int(n_robots), "formation_radius": FORMATION["formation_radius"],
-                 "formation_angle_deg": angle, "grasp_radius": FORMATION["grasp_radius"]},
+                 "formation_angle_deg": _num(p.formation_angle_deg), "grasp_radius": FORMATION["grasp_radius"]},
         "task": {"constants": {"eps": p.reach_radius}, "horizon": horizon, "max_object_speed": MAX_OBJECT_SPEED,
                  "formula": formula},
         "maps2": {"descent_margin": 0.3},
@@ -465,9 +463,11 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
         "(mmtrack.worlds.build_world); the same arguments give the same file. Same format as",
         "data/paper.yaml, which documents it.",
         "",
-        "The object travels along +x from its start to the goal. Each barrier spans the workspace in y;",
-        f"its passage is narrower than the nominal formation ({formation_extent_across(n_robots, angle):.2f} m across the "
-        "route), so the team reconfigures to pass.",
+        "The object travels along +x from its start to the goal. Each barrier spans the workspace in y.",
+        f"The passages, at most {widest} m wide, are narrower than the nominal formation ({across:.2f} m across the "
+        "route), so the team reconfigures to pass." if across > widest else
+        f"The nominal formation ({across:.2f} m across the route, {along:.2f} m along it) passes the passages (at most "
+        f"{widest} m wide) in line.",
     )
     world = World(scenario, header, notes, task_notes, times, xy)
     world.to_scenario()  # the format's own checks: a generator bug fails here, never in a user's hands
@@ -509,7 +509,7 @@ def _task(p: WorldParams, start: np.ndarray, stations: list[Station], legs: list
           ) -> tuple[str, int, tuple[str, ...], np.ndarray, np.ndarray]:
     """The formula (one conjunct per station, then the clearance), its horizon (s), the comment lines,
     and the witness: keyframe times (s) and points (m), through each passage's gates."""
-    eps, cl, v = p.reach_radius, _num(p.clearance), p.route_speed
+    cl, v = _num(p.clearance), p.route_speed
     dwell = math.ceil(p.dwell)
     conjuncts, notes = [], ["Waypoints (x, y in m), the template's operator, nominal arrival:"]
     times, xy = [0.0], [start]

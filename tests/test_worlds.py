@@ -18,10 +18,17 @@ from mmtrack.scenario import FootprintParams, Scenario, ScenarioError, load_scen
 from mmtrack.smoothing import sample_trajectory
 from mmtrack.stl import dense_robustness, predicates
 from mmtrack.stl_parser import task_formula
-from mmtrack.worlds import TASK_KINDS, WAYPOINT_CLEARANCE, base_corridor, build_world, generate_world, polygon_distance
+from mmtrack.geometry import counter_clockwise, signed_distance_polygon
+from mmtrack.worlds import TASK_KINDS, WAYPOINT_CLEARANCE, base_corridor, build_world, generate_world
 
 # Every (N, K, task kind), each with its own seed.
 CASES = [(i, n, k, kind) for i, (n, k, kind) in enumerate(itertools.product((2, 3, 4), (1, 2, 3), TASK_KINDS))]
+
+
+def polygon_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance (m) between two disjoint convex polygons; 0 if they touch (attained at a vertex)."""
+    a, b = counter_clockwise(a), counter_clockwise(b)
+    return float(max(0.0, min(signed_distance_polygon(a, b).min(), signed_distance_polygon(b, a).min())))
 
 
 def barriers(s: Scenario) -> list[list]:
@@ -47,10 +54,11 @@ def passage(pieces: list) -> tuple[float, float, float]:
     return width, 0.5 * (below.footprint[:, 1].max() + above.footprint[:, 1].min()), 0.5 * (x.min() + x.max())
 
 
-def formation_extent_across_route(s: Scenario) -> float:
-    """Extent (m) in y of the nominal formation at the start, bases included (the route runs along +x)."""
-    y = nominal_base_offsets_O(s)[:, 1]
-    return float(y.max() - y.min() + 2 * s.team.base.radius)
+def formation_extents(s: Scenario) -> tuple[float, float]:
+    """Extents (m) in x and y (along and across the route) of the nominal formation, bases included."""
+    b = nominal_base_offsets_O(s)
+    along, across = b.max(axis=0) - b.min(axis=0) + 2 * s.team.base.radius
+    return float(along), float(across)
 
 
 @pytest.mark.parametrize("seed,n,k,kind", CASES, ids=[f"s{c[0]}-n{c[1]}-k{c[2]}-{c[3]}" for c in CASES])
@@ -63,12 +71,13 @@ def test_generated_world_passes_check(seed, n, k, kind):
 
     (x0, x1), (y0, y1) = s.workspace.x, s.workspace.y
     base_with_margin = 2 * (s.team.base.radius + FootprintParams().obstacle_margin)
-    across = formation_extent_across_route(s)
+    along, across = formation_extents(s)
     for pieces in barriers(s):
         assert min(o.footprint[:, 1].min() for o in pieces) == y0 and max(o.footprint[:, 1].max() for o in pieces) == y1
         width, _, _ = passage(pieces)
         assert 1.4 - 1e-9 <= width <= 1.8 + 1e-9
-        assert base_with_margin < width < across
+        # 3 and 4 robots reconfigure; a pair, fore and aft, passes in line but not across
+        assert base_with_margin < width < (across if n > 2 else along)
         assert all(o.height == 1.2 for o in pieces)
 
     # Every reach predicate (under G, F, U, | or nesting) has a centre well away from the obstacles.
