@@ -1,7 +1,7 @@
-"""The mmtrack command line: check, plan, run and sweep a scenario; grade exercises; build a course.
+"""The mmtrack command line: check, plan, run and sweep a scenario; generate a world; grade; build a course.
 
-`mmtrack check|plan|run|sweep SCENARIO ...`, `mmtrack grade SUBMISSION...` and
-`mmtrack course build --out DIR`.
+`mmtrack check|plan|run|sweep SCENARIO ...`, `mmtrack world --seed S ... --out FILE`,
+`mmtrack grade SUBMISSION...` and `mmtrack course build --out DIR`.
 
 Exit codes: 0 success; 1 the run completed but failed the task (`run`), a cell of a sweep errored
 or timed out (`sweep`), or not every exercise graded passed (`grade`); 2 user error; 130
@@ -138,6 +138,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if table["status"].isin(FINISHED).all() else 1
 
 
+# `mmtrack.worlds` names its arguments as the function does; the user typed these options.
+_WORLD_OPTIONS = {"seed": "--seed", "n_robots": "--n-robots", "passages": "--passages", "task_kind": "--task"}
+
+
+def _cmd_world(args: argparse.Namespace) -> int:
+    from mmtrack.worlds import build_world, write_world
+
+    try:
+        world = build_world(args.seed, args.n_robots, args.passages, args.task)
+        write_world(world, args.out, args.force)
+    except ScenarioError as e:
+        raise UserError(f"{_WORLD_OPTIONS.get(e.field, e.field)}: {e.reason}") from None
+    except FileExistsError as e:
+        raise UserError(str(e)) from None
+    s = world.scenario
+    print(f"{args.out}: {s['name']}, {len(s['obstacles'])} obstacles, horizon {s['task']['horizon']} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="mmtrack", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -203,6 +222,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an existing Dask scheduler (tcp://HOST:8786) whose workers run the cells")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("world", help="generate a scenario: K barriers with one passage each and a task from a template")
+    p.add_argument("--seed", type=int, required=True, help="the world's seed (same seed, same file)")
+    p.add_argument("--n-robots", type=int, required=True, help="team size: 2, 3 or 4")
+    p.add_argument("--passages", type=int, required=True, help="number of barriers, one passage each (1 to 6)")
+    p.add_argument("--task", default="sequence",
+                   help="task template: sequence (default), eventually, until, either, patrol or mixed")
+    p.add_argument("--out", type=Path, required=True, help="scenario file to write (YAML)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=_cmd_world)
     return parser
 
 
