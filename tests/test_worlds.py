@@ -17,7 +17,7 @@ from mmtrack.plan import plan_offline
 from mmtrack.scenario import FootprintParams, Scenario, ScenarioError, load_scenario
 from mmtrack.smoothing import sample_trajectory
 from mmtrack.stl import dense_robustness, predicates
-from mmtrack.stl_parser import task_formula
+from mmtrack.task import task_formula
 from mmtrack.geometry import counter_clockwise, signed_distance_polygon
 from mmtrack.worlds import TASK_KINDS, WAYPOINT_CLEARANCE, base_corridor, build_world, generate_world
 
