@@ -39,7 +39,7 @@ def along_plan(s: Scenario) -> None:
     ik = OnlineIK(s)
     t0 = time.perf_counter()
     records = run_references(ik, refs)
-    b = np.array([r.q_des[ik.b_cols].reshape(-1, 2) for r in records])
+    b = np.array([r.q_des[ik.layout.base_xy] for r in records])
     p = np.array([r.p_WO for r in records])
     axis, euclid = np.abs(b - refs.b).max(axis=-1), np.linalg.norm(b - refs.b, axis=-1)
     nu = s.ik.base_tolerance

@@ -81,6 +81,7 @@ def run_ablation(scenario: Scenario, plan: OfflinePlan, ablation: Ablation, unti
         "object_error_max_m": e.object_position_error_max_m,
         "object_error_rms_m": e.object_position_error_rms_m,
         "base_error_max_m": e.base_tracking_error_max_m,
+        "base_within_nu": e.base_within_nu_fraction,
         "ik_failures": e.ik_failures,
         "saturation_share": saturation,
         "real_time_factor": e.real_time_factor,

@@ -208,6 +208,7 @@ class Execution:
     object_position_error_max_m: float
     object_position_error_rms_m: float
     base_tracking_error_max_m: float
+    base_within_nu_fraction: float  # share of samples with every base inside the band b_des +- nu per axis (13d)
     grasp_stretch_max_m: float
     ik_solves: int
     ik_failures: int  # flagged updates (IKRecord.success False)
@@ -245,7 +246,7 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
     b_des = np.array([plan.at(tk)[1] for tk in ts])
     obj_err = np.linalg.norm(p_WO[idx] - desired, axis=1)
     b = base_positions(team, x[idx])
-    base_err = np.linalg.norm(b - b_des, axis=2)
+    base_err = np.linalg.norm(b - b_des, axis=2)  # (T, N), m
     stretch = grasp_stretch(team, qs)
     dist = distance_series(result.station, ts, qs)
 
@@ -276,6 +277,8 @@ def judge(scenario: Scenario, plan: PlanSamples, result: ClosedLoopResult, sampl
         object_position_error_max_m=float(obj_err.max()),
         object_position_error_rms_m=float(np.sqrt(np.mean(obj_err**2))),
         base_tracking_error_max_m=float(base_err.max()),
+        base_within_nu_fraction=float(np.mean(np.all(np.abs(b - b_des) <= scenario.ik.base_tolerance + 1e-9,
+                                                      axis=(1, 2)))),
         grasp_stretch_max_m=float(stretch.max()),
         ik_solves=len(ik),
         ik_failures=ik_failures,

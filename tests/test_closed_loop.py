@@ -39,6 +39,7 @@ def test_run_quick_in_full(tmp_path):
     assert summary["stl_robustness_executed"] > 0
     assert summary["min_obstacle_distance_m"] > 0 and summary["min_self_distance_m"] > 0
     assert summary["grasp_stretch_max_m"] < 0.01
+    assert 0.0 <= summary["base_within_nu_fraction"] <= 1.0
     assert summary["ik_solves"] == 199
     assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20000
     assert set(summary["actuation"]) == {"base_xy", "base_yaw", "arm_joints_1_4", "arm_joints_5_7"}
