@@ -356,17 +356,20 @@ def world_params(**params) -> WorldParams:
     return p
 
 
-def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "sequence", **params) -> World:
-    """The world for these arguments; `params` are fields of `WorldParams` (defaults documented there).
+@dataclass(frozen=True)
+class _Layout:
+    y_max: float  # m, the workspace is [0, x_max] x [-y_max, y_max]
+    x_max: float
+    start: np.ndarray  # (2,) m, the object's
+    faces: list[tuple[float, float]]  # per barrier, m
+    passage_y: list[float]  # per barrier, m, the passage's centre
+    stations: list[Station]  # the waypoint after each barrier
+    split_half: list[float]  # per station, m, half-size of `either`'s obstacle
 
-    The geometry depends on (seed, passages, task_kind, params), not on n_robots: the same world can
-    be given to teams of 2, 3 and 4. Raises ScenarioError naming the bad argument.
-    """
-    _check_arguments(seed, n_robots, passages, task_kind)
-    p = world_params(**params)
-    rng = np.random.default_rng(seed)
-    K = passages
-    ops = _station_ops(task_kind, K, rng)
+
+def _layout(rng: np.random.Generator, p: WorldParams, ops: list[str]) -> _Layout:
+    """Where the start, barriers, passages and waypoints stand."""
+    K = len(ops)
     y_max = round(rng.uniform(*p.workspace_width), 1) / 2
 
     # x: the start, then per barrier its faces and the waypoint (or goal) after it.
@@ -404,8 +407,25 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
             stations.append(Station(name, ops[k], xy))
         prev = np.array(xy)
 
+    return _Layout(y_max, x_max, start, faces, passage_y, stations, split_half)
+
+
+def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "sequence", **params) -> World:
+    """The world for these arguments; `params` are fields of `WorldParams` (defaults documented there).
+
+    The geometry depends on (seed, passages, task_kind, params), not on n_robots: the same world can
+    be given to teams of 2, 3 and 4. Raises ScenarioError naming the bad argument.
+    """
+    _check_arguments(seed, n_robots, passages, task_kind)
+    p = world_params(**params)
+    rng = np.random.default_rng(seed)
+    K = passages
+    ops = _station_ops(task_kind, K, rng)
+    lay = _layout(rng, p, ops)
+    y_max, start, faces, stations, x_max = lay.y_max, lay.start, lay.faces, lay.stations, lay.x_max
+
     shapes = [PASSAGE_SHAPES[i] for i in rng.permutation(len(PASSAGE_SHAPES))]
-    barriers = [_barrier(k + 1, shapes[k % len(shapes)], faces[k], passage_y[k], y_max, p, rng) for k in range(K)]
+    barriers = [_barrier(k + 1, shapes[k % len(shapes)], faces[k], lay.passage_y[k], y_max, p, rng) for k in range(K)]
 
     # The routes: a leg enters each passage on its centre line GATE_MARGIN before the barrier and
     # leaves it as far after; `segments` holds every alternative, for placing the free obstacles.
@@ -430,7 +450,7 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
         if st.op == "either":
             notes[len(obstacles)] = (f"The obstacle between {st.name}'s alternatives {list(st.alternatives[0])} and "
                                      f"{list(st.alternatives[1])}: the object passes on either side.")
-            size = _num(2 * split_half[k])
+            size = _num(2 * lay.split_half[k])
             obstacles.append({"name": f"{st.name}_split", "height": OBSTACLE_HEIGHT,
                               "box": {"center": list(st.xy), "size": [size, size], "yaw_deg": 0}})
     free = _free_obstacles(rng, p, faces, segments, x_max, y_max)
@@ -458,10 +478,9 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
     changed = [f"{f.name}={getattr(p, f.name)!r}" for f in fields(WorldParams) if getattr(p, f.name) != getattr(defaults, f.name)]
     header = (
         f"Generated world: {K} barrier{'s' * (K > 1)} with one passage each, {n_robots} mobile Pandas, task `{task_kind}`.",
-        f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind} --out FILE`"
-        + (f" with generator parameters {', '.join(changed)}" if changed else ""),
-        "(mmtrack.worlds.build_world); the same arguments give the same file. Same format as",
-        "data/paper.yaml, which documents it.",
+        f"Made by mmtrack.worlds.build_world({seed}, {n_robots}, {K}, {task_kind!r}, {', '.join(changed)})" if changed else
+        f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind} --out FILE`",
+        "(the same arguments give the same file). Same format as data/paper.yaml, which documents it.",
         "",
         "The object travels along +x from its start to the goal. Each barrier spans the workspace in y.",
         f"The passages, at most {widest} m wide, are narrower than the nominal formation ({across:.2f} m across the "

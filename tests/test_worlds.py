@@ -184,7 +184,8 @@ def test_generator_parameters():
     s = build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75), clearance=0.55).to_scenario()
     assert all(1.7 - 1e-9 <= passage(pieces)[0] <= 1.75 + 1e-9 for pieces in barriers(s))
     assert "clearance >= 0.55" in s.task.formula
-    assert "passage_width=(1.7, 1.75)" in build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75)).to_yaml()
+    assert "# Made by mmtrack.worlds.build_world(7, 3, 3, 'sequence', passage_width=(1.7, 1.75))\n" in \
+        build_world(7, 3, 3, "sequence", passage_width=(1.7, 1.75)).to_yaml()
     with pytest.raises(ScenarioError, match="^passage_wide: unknown world parameter"):
         build_world(7, 3, 3, passage_wide=(1.5, 1.6))
     with pytest.raises(ScenarioError, match=r"^passage_width: needs 0 <= lo <= hi"):
