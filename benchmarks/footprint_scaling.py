@@ -19,27 +19,28 @@ from mmtrack.scenario import load_scenario
 DATA = Path(__file__).resolve().parent.parent / "data"
 
 
-def formulation_row(scenario, p_WO, **footprint) -> str:
-    """One plan: its distances base to grasp point and base to object centre, or why it is infeasible."""
-    s = dataclasses.replace(scenario, footprint=dataclasses.replace(scenario.footprint, **footprint))
-    t0 = time.perf_counter()
-    try:
-        r = plan_footprints(s, p_WO).report
-    except FootprintInfeasible as e:
-        return f"{time.perf_counter() - t0:6.1f} s  infeasible: {e}"
-    return (f"{r.total_time_s:6.1f} s  base-grasp <= {r.max_grasp_distance_m:.2f} m, base-object >= {r.min_object_distance_m:.2f} m, "
+def solver_report(r) -> str:
+    """The solve's size: SNOPT time, windows, variables, obstacle rows and least superellipse margin."""
+    return (f"(SNOPT {r.solve_time_s:6.2f} s, {len(r.windows)} windows, "
+            f"{r.n_variables} variables, {r.n_obstacle_rows} obstacle rows, margin {r.min_superellipse_margin:+.1e})")
+
+
+def distance_report(r) -> str:
+    """The plan's distances base to grasp point and base to object centre, and its centroid error."""
+    return (f"base-grasp <= {r.max_grasp_distance_m:.2f} m, base-object >= {r.min_object_distance_m:.2f} m, "
             f"centroid error <= {r.max_centroid_error_m:.2f} m")
 
 
-def timed(scenario, p_WO, **footprint) -> str:
+def timed(scenario, p_WO, report=solver_report, time_format="7.2f", **footprint) -> str:
+    """One plan with `footprint` overrides: its total time (`time_format`) and `report` of its
+    FootprintReport, or the time and why it is infeasible."""
     s = dataclasses.replace(scenario, footprint=dataclasses.replace(scenario.footprint, **footprint))
     t0 = time.perf_counter()
     try:
         r = plan_footprints(s, p_WO).report
     except FootprintInfeasible as e:
-        return f"{time.perf_counter() - t0:7.2f} s  infeasible: {e}"
-    return (f"{r.total_time_s:7.2f} s  (SNOPT {r.solve_time_s:6.2f} s, {len(r.windows)} windows, "
-            f"{r.n_variables} variables, {r.n_obstacle_rows} obstacle rows, margin {r.min_superellipse_margin:+.1e})")
+        return f"{time.perf_counter() - t0:{time_format}} s  infeasible: {e}"
+    return f"{r.total_time_s:{time_format}} s  {report(r)}"
 
 
 def main() -> None:
@@ -62,7 +63,8 @@ def main() -> None:
         for N in (2, 3, 4):
             team = dataclasses.replace(base.team, n_robots=N)
             for formulation in ("paper", "reach"):
-                row = formulation_row(dataclasses.replace(base, team=team), p_seed, formulation=formulation)
+                row = timed(dataclasses.replace(base, team=team), p_seed, distance_report, "6.1f",
+                            formulation=formulation)
                 print(f"seed {seed}, N = {N}, {formulation:5s}: {row}")
 
 

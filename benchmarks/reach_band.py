@@ -48,9 +48,11 @@ def along_plan(s: Scenario) -> None:
           f"({time.perf_counter() - t0:.0f} s), {len(plan.replans)} re-plans of the object")
     print(f"  flagged updates: {sum(not r.success for r in records)}")
     print(f"  bases from their plan: per axis <= {axis.max():.3f} m, Euclidean <= {euclid.max():.3f} m")
-    print(f"  share of updates with every base within nu: per axis {np.mean((axis <= nu + 1e-9).all(axis=1)):.3f}, "
+    print(f"  share of updates with every base within nu: per axis "
+          f"{np.mean((axis <= nu + 1e-9).all(axis=1)):.3f}, "
           f"Euclidean {np.mean((euclid <= nu).all(axis=1)):.3f}")
-    print(f"  bases to their grasp points {np.linalg.norm(b - g, axis=-1).min():.2f}-{np.linalg.norm(b - g, axis=-1).max():.2f} m, "
+    print(f"  bases to their grasp points {np.linalg.norm(b - g, axis=-1).min():.2f}-"
+          f"{np.linalg.norm(b - g, axis=-1).max():.2f} m, "
           f"to the object centre >= {np.linalg.norm(b - p[:, None, :2], axis=-1).min():.2f} m")
 
 
@@ -66,7 +68,8 @@ def main() -> None:
         return
     model = ReachModel(s)
     p = s.footprint
-    print(f"{s.name}: band reach_max {p.reach_max} m, reach_object_distance {p.reach_object_distance} m; margins: joints "
+    print(f"{s.name}: band reach_max {p.reach_max} m, reach_object_distance {p.reach_object_distance} m; "
+          f"margins: joints "
           f"{model.joint_margin} rad, links to object {model.clearance} m, sigma_min {model.sigma_min}")
     failures = 0
     for i in range(s.team.n_robots):
@@ -74,7 +77,8 @@ def main() -> None:
         xs, ys, holds = reach_map(model, i, args.spacing)
         u, g = model.outward(i), model.grasp_point(i)
         v = np.array([-u[1], u[0]])
-        print(f"\nrobot {i} (x -> outward, rows y from {ys[-1]:+.2f} down to {ys[0]:+.2f} m, columns x from {xs[0]:+.2f} m):")
+        print(f"\nrobot {i} (x -> outward, rows y from {ys[-1]:+.2f} down to {ys[0]:+.2f} m, "
+              f"columns x from {xs[0]:+.2f} m):")
         for r in range(len(ys) - 1, -1, -1):
             row = ""
             for c, x in enumerate(xs):

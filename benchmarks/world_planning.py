@@ -34,7 +34,8 @@ def main() -> None:
             t0 = time.perf_counter()
             try:
                 summary = plan_offline(scenario).summary()
-                verdict = f"ok, robustness {summary['stl_robustness_plan']:.3f}, footprints {summary['footprint_time_s']:.1f} s"
+                verdict = (f"ok, robustness {summary['stl_robustness_plan']:.3f}, "
+                           f"footprints {summary['footprint_time_s']:.1f} s")
                 ok = True
             except (Maps2Error, SmoothingError, ScenarioError) as e:  # FootprintInfeasible is a ScenarioError
                 verdict, ok = f"FAILED: {e}", False
@@ -45,7 +46,8 @@ def main() -> None:
     for kind, rows in results.items():
         ok = [r[0] for r in rows]
         t = np.array([r[1] for r in rows])
-        print(f"{kind:<11} planned {sum(ok)}/{len(ok)} ({100 * np.mean(ok):.0f} %); time median {np.median(t):.1f} s, max {t.max():.1f} s")
+        print(f"{kind:<11} planned {sum(ok)}/{len(ok)} ({100 * np.mean(ok):.0f} %); "
+              f"time median {np.median(t):.1f} s, max {t.max():.1f} s")
 
 
 if __name__ == "__main__":

@@ -108,7 +108,8 @@ def plan_object(scenario: Scenario, seed: int | None = None, target: Formula | N
     rob = smoothed_robustness(phi, smoothed, p.robustness_dt)
     if rob.value <= 0.0:
         safe = largest_safe_sigma(phi, times, positions, p.dt, p.sigma, p.max_sample_gap, p.robustness_dt)
-        offer = f"the largest sigma keeping phi satisfied is {safe:.3g}" if safe else "no sigma >= 0.5 keeps phi satisfied"
+        offer = (f"the largest sigma keeping phi satisfied is {safe:.3g}" if safe
+                 else "no sigma >= 0.5 keeps phi satisfied")
         raise SmoothingError(
             f"smoothing.sigma: sigma = {p.sigma:g} makes the smoothed trajectory violate phi "
             f"({rob.describe_failing()}); {offer}"
@@ -215,7 +216,8 @@ def clearance_task(scenario: Scenario, obstacle: str, t0: float, t1: float, clea
     return Always(t0, t1, replace(mu, text=f"clearance({obstacle}) >= {clearance:.3g}"))
 
 
-def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula, e: FootprintInfeasible) -> tuple[Formula, list[str]]:
+def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula,
+                  e: FootprintInfeasible) -> tuple[Formula, list[str]]:
     """`target` & one clearance_task per obstacle span of `e`, each asking replan_clearance_step (m)
     more than the failed path's least clearance from that obstacle over the padded span."""
     pad = 2 * scenario.team.formation_radius / scenario.task.max_object_speed
@@ -225,7 +227,8 @@ def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula, e: Foot
     for name, t1, t2 in e.spans:
         a, b = max(0.0, t1 - pad), min(T, t2 + pad)
         obs = next(o for o in scenario.obstacles if o.name == name)
-        c = float(obs.signed_distance(sample_trajectory(traj, np.linspace(a, b, 101))).min()) + scenario.footprint.replan_clearance_step
+        c = (float(obs.signed_distance(sample_trajectory(traj, np.linspace(a, b, 101))).min())
+             + scenario.footprint.replan_clearance_step)
         task = clearance_task(scenario, name, round(a, 1), round(b, 1), c)
         parts.append(task)
         changes.append(str(task))
@@ -251,8 +254,8 @@ def plan_offline(scenario: Scenario, seed: int | None = None) -> OfflinePlan:
             failure = e
             target, change = _strengthened(scenario, result, target, e)
         while True:
-            replans.append({"obstacles": list(failure.obstacles), "times_s": list(failure.times), "reason": str(failure),
-                            "change": change, "seed": seed})
+            replans.append({"obstacles": list(failure.obstacles), "times_s": list(failure.times),
+                            "reason": str(failure), "change": change, "seed": seed})
             try:
                 result = plan_object(scenario, seed, target)
                 replans[-1]["stl_robustness_plan"] = result.robustness.value
@@ -269,5 +272,5 @@ def _after(e: FootprintInfeasible, replans: list[dict]) -> FootprintInfeasible:
     """e, its reason ending with how many re-plans of the object were tried, which it carries."""
     if not replans:
         return e
-    return FootprintInfeasible(e.field, f"{e.reason} (after {len(replans)} re-plans of the object)", e.obstacles, e.times,
-                               e.spans, tuple(replans))
+    return FootprintInfeasible(e.field, f"{e.reason} (after {len(replans)} re-plans of the object)", e.obstacles,
+                               e.times, e.spans, tuple(replans))

@@ -64,19 +64,24 @@ class ReachModel:
         plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
         model = add_panda(plant, "robot", collision="sphere", visual="none")
         _, base = add_mobile_base(plant, s, model, 0)
-        plant.WeldFrames(base.body_frame(), plant.GetFrameByName("panda_link0", model), RigidTransform([0, 0, s.team.base.height]))
-        self.X_WO = RigidTransform(RotationMatrix.MakeZRotation(math.radians(s.object.yaw_deg)), [0, 0, s.object.start[2]])
-        obj = plant.RegisterCollisionGeometry(plant.world_body(), self.X_WO, Box(*s.object.size), "object", CoulombFriction(0.5, 0.5))
+        plant.WeldFrames(base.body_frame(), plant.GetFrameByName("panda_link0", model),
+                         RigidTransform([0, 0, s.team.base.height]))
+        self.X_WO = RigidTransform(RotationMatrix.MakeZRotation(math.radians(s.object.yaw_deg)),
+                                   [0, 0, s.object.start[2]])
+        obj = plant.RegisterCollisionGeometry(plant.world_body(), self.X_WO, Box(*s.object.size), "object",
+                                              CoulombFriction(0.5, 0.5))
         plant.Finalize()
         decl = CollisionFilterDeclaration()
         decl.ExcludeWithin(plant.CollectRegisteredGeometries([plant.get_body(b) for b in plant.GetBodyIndices(model)]))
-        decl.ExcludeBetween(plant.CollectRegisteredGeometries([plant.GetBodyByName(n, model) for n in HAND_GROUP]), GeometrySet(obj))
+        decl.ExcludeBetween(plant.CollectRegisteredGeometries([plant.GetBodyByName(n, model) for n in HAND_GROUP]),
+                            GeometrySet(obj))
         sg.collision_filter_manager().Apply(decl)
         self.diagram = builder.Build()
         self.plant = plant
         self.context = plant.GetMyMutableContextFromRoot(self.diagram.CreateDefaultContext())
         self.E = plant.GetFrameByName("panda_hand_tcp", model)
-        self.lo, self.hi = plant.GetPositionLowerLimits()[3:] + joint_margin, plant.GetPositionUpperLimits()[3:] - joint_margin
+        self.lo, self.hi = (plant.GetPositionLowerLimits()[3:] + joint_margin,
+                            plant.GetPositionUpperLimits()[3:] - joint_margin)
         self.X_WG = [self.X_WO @ X_OG for X_OG in grasp_frames(s)]
 
     def grasp_point(self, i: int) -> np.ndarray:
@@ -117,7 +122,8 @@ class ReachModel:
 def in_band(scenario: Scenario, model: ReachModel, i: int, b_W: np.ndarray) -> bool:
     """Whether b_W (2,) lies in the footprint planner's reach band of robot i (object at the origin)."""
     p = scenario.footprint
-    return bool(np.linalg.norm(b_W - model.grasp_point(i)) <= p.reach_max and np.linalg.norm(b_W) >= p.reach_object_distance)
+    return bool(np.linalg.norm(b_W - model.grasp_point(i)) <= p.reach_max
+                and np.linalg.norm(b_W) >= p.reach_object_distance)
 
 
 def band_boundary(scenario: Scenario, model: ReachModel, i: int, n: int = 48) -> np.ndarray:
@@ -127,12 +133,14 @@ def band_boundary(scenario: Scenario, model: ReachModel, i: int, n: int = 48) ->
     a = 2 * np.pi * np.arange(n) / n
     ring = np.stack([np.cos(a), np.sin(a)], 1)
     pts = np.vstack([model.grasp_point(i) + p.reach_max * ring, p.reach_object_distance * ring])
-    keep = [np.linalg.norm(b - model.grasp_point(i)) <= p.reach_max + 1e-9 and np.linalg.norm(b) >= p.reach_object_distance - 1e-9
+    keep = [np.linalg.norm(b - model.grasp_point(i)) <= p.reach_max + 1e-9
+            and np.linalg.norm(b) >= p.reach_object_distance - 1e-9
             for b in pts]
     return pts[np.array(keep)]
 
 
-def reach_map(model: ReachModel, i: int, spacing: float = 0.05, extent: float = 0.9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reach_map(model: ReachModel, i: int, spacing: float = 0.05,
+              extent: float = 0.9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Robot i's measured map on a grid in its grasp frame (x along the outward bearing, y to its
     left, origin at g_i, m): xs (nx,), ys (ny,), holds (ny, nx) bool (False beyond `extent`)."""
     xs = np.arange(-extent, extent + 1e-9, spacing)

@@ -250,7 +250,8 @@ class IKParams:
     object_weight: float = Field(default=100.0, gt=0)
     object_tilt_deg: float = Field(default=5.0, ge=0)
     self_collision: bool = True
-    snopt_step_limit: float = Field(default=0.02, gt=0)  # SNOPT "Major step limit" (relative to 1 + ||x - x_origin||, see mmtrack.ik)
+    # SNOPT "Major step limit" (relative to 1 + ||x - x_origin||, see mmtrack.ik)
+    snopt_step_limit: float = Field(default=0.02, gt=0)
     # Self-collision pairs: the same potential, sharper and closer (their nominal distances are small).
     self_alpha: float = Field(default=500.0, gt=0)
     self_d_safe: float = Field(default=0.03, gt=0)
@@ -274,7 +275,8 @@ class ControllerParams:
     kv_base: tuple[float, float, float] = (2400.0, 2400.0, 600.0)
     # Stiff enough that the object's weight, which the law does not compensate, sags it by
     # under 1 mm; the wrist damping stays below the explicit-step stability limit at 1 ms.
-    kp_arm: tuple[float, float, float, float, float, float, float] = (6000.0, 6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0)
+    kp_arm: tuple[float, float, float, float, float, float, float] = (6000.0, 6000.0, 6000.0, 6000.0,
+                                                                      1500.0, 1500.0, 200.0)
     kv_arm: tuple[float, float, float, float, float, float, float] = (150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0)
 
     # implicit: the K_p, K_v terms are the plant's joint-actuator PD controllers, which SAP
@@ -526,12 +528,14 @@ def check_world(s: Scenario) -> None:
         if obs.signed_distance(p0) <= 0.0:
             raise ScenarioError("object.start", f"object start is inside obstacle {obs.name!r}")
     if p0[2] - 0.5 * s.object.size[2] < 0.0:
-        raise ScenarioError("object.start", f"the object's bottom (z = {p0[2] - 0.5 * s.object.size[2]:.3g} m) is below the floor")
+        raise ScenarioError("object.start",
+                            f"the object's bottom (z = {p0[2] - 0.5 * s.object.size[2]:.3g} m) is below the floor")
     dt, dt_max = s.simulation.plant.time_step, max_time_step(s.team)
     if dt > dt_max:
         raise ScenarioError("simulation.plant.time_step", f"{dt:g} s exceeds {dt_max:.3g} s, the largest step the "
                             f"{s.team.grasp_model} grasp stays stable with (see mmtrack.scenario.max_time_step)")
     th = math.radians(s.team.formation_angle_deg) + 2 * np.pi * np.arange(s.team.n_robots) / s.team.n_robots
     r = s.team.grasp_radius
-    if np.any(np.abs(r * np.cos(th)) > 0.5 * s.object.size[0]) or np.any(np.abs(r * np.sin(th)) > 0.5 * s.object.size[1]):
+    if (np.any(np.abs(r * np.cos(th)) > 0.5 * s.object.size[0])
+            or np.any(np.abs(r * np.sin(th)) > 0.5 * s.object.size[1])):
         raise ScenarioError("team.grasp_radius", "grasp points lie outside the object's top face")
