@@ -84,8 +84,8 @@ def _cmd_world(args: argparse.Namespace) -> int:
         write_world(world, args.out, args.force)
     except ScenarioError as e:
         raise UserError(f"{_WORLD_OPTIONS.get(e.field, e.field)}: {e.reason}") from None
-    except FileExistsError as e:
-        raise UserError(str(e)) from None
+    except OSError as e:  # ours name the option; the system's (no permission, a file in the way) do not
+        raise UserError(str(e) if e.errno is None else f"--out: cannot write {args.out}: {e.strerror}") from None
     s = world.scenario
     print(f"{args.out}: {s['name']}, {len(s['obstacles'])} obstacles, horizon {s['task']['horizon']} s")
     return 0

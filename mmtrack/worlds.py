@@ -477,7 +477,8 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
     defaults = WorldParams()
     changed = [f"{f.name}={getattr(p, f.name)!r}" for f in fields(WorldParams) if getattr(p, f.name) != getattr(defaults, f.name)]
     header = (
-        f"Generated world: {K} barrier{'s' * (K > 1)} with one passage each, {n_robots} mobile Pandas, task `{task_kind}`.",
+        f"Generated world: {K} barrier{'s' * (K > 1)} with one passage{' each' * (K > 1)}, {n_robots} mobile Pandas, "
+        f"task `{task_kind}`.",
         f"Made by mmtrack.worlds.build_world({seed}, {n_robots}, {K}, {task_kind!r}, {', '.join(changed)})" if changed else
         f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind} --out FILE`",
         "(the same arguments give the same file). Same format as data/paper.yaml, which documents it.",

@@ -156,6 +156,9 @@ def test_cli_writes_refuses_and_overwrites(tmp_path, capsys):
     assert main(args + ["--force"]) == 0
     assert out.read_bytes() == first
     assert sorted(p.name for p in out.parent.iterdir()) == ["world.yaml"]  # no temporary file left
+    assert main(["world", "--seed", "4", "--n-robots", "2", "--passages", "1", "--out", str(out / "x.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mmtrack: error: --out: cannot write {out / 'x.yaml'}: ") and err.count("\n") == 1
 
 
 @pytest.mark.parametrize("option,value,message", [
