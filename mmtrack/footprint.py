@@ -589,35 +589,67 @@ def _warm_start(pr: _Problem) -> tuple[np.ndarray, np.ndarray]:
     return b, np.tile(np.unwrap(heading)[:, None], (1, pr.N))
 
 
+MARCH_RETRIES = 3  # re-marches from further back before the march accepts a violating step
+MARCH_STARTS = 40  # random starts of the search for an arrangement a step needs
+
+
+def _arrangement(pr: _Problem, k: int, prev: np.ndarray, target: np.ndarray, bounded: bool = True) -> tuple[float, np.ndarray]:
+    """Bases (N, 2) nearest `target` that satisfy step k's rows, within the step bound of `prev` if
+    `bounded` (SLSQP from three starts); returns the worst row violation (0 if feasible) and the bases."""
+    N, K = pr.N, pr.K
+    fun, lb, ub = _step_rows(pr, k, [pr.ses[l] for l in _near(pr, k)])
+    lo, hi = np.isfinite(lb), np.isfinite(ub)
+    box = np.tile(np.stack([pr.lo, pr.hi], 1), (N, 1))
+    if bounded:
+        box = np.stack([np.maximum(prev.ravel() - pr.eta, box[:, 0]), np.minimum(prev.ravel() + pr.eta, box[:, 1])], 1)
+    cons = [{"type": "ineq", "fun": lambda z: np.concatenate([(fun(z)[0] - lb)[lo], (ub - fun(z)[0])[hi]]),
+             "jac": lambda z: np.vstack([fun(z)[1][lo], -fun(z)[1][hi]])}]
+    if k == K:  # line_passage:final
+        avg = np.kron(np.ones((1, N)), np.eye(2)) / N
+        cons.append({"type": "eq", "fun": lambda z: avg @ z - pr.p[K, :2], "jac": lambda z: avg})
+    t = target.ravel()
+    best = (math.inf, prev)
+    for z0 in (prev.ravel() + np.tile(pr.p[k, :2] - pr.p[k - 1, :2], N), t, prev.ravel()):
+        res = minimize(lambda z: float((z - t) @ (z - t)), np.clip(z0, box[:, 0], box[:, 1]), jac=lambda z: 2 * (z - t),
+                       bounds=box, constraints=cons, method="SLSQP", options={"maxiter": 200})
+        worst = max(-min(c["fun"](res.x).min(initial=0.0), 0.0) if c["type"] == "ineq" else np.abs(c["fun"](res.x)).max()
+                    for c in cons)
+        if worst < best[0]:
+            best = (worst, res.x.reshape(N, 2))
+        if worst <= TOL:
+            break
+    return best
+
+
 def _march(pr: _Problem, b_nominal: np.ndarray) -> np.ndarray:
     """A warm start (K+1, N, 2) for the reach band: step by step from b[0], the arrangement nearest
-    the nominal formation `b_nominal` that satisfies step k's rows within the step bound of step k - 1
-    (SLSQP; where none is found, the least violating iterate): the team walks into each passage
-    rearranging as it must."""
-    N, K = pr.N, pr.K
-    b = b_nominal.copy()
-    avg = np.kron(np.ones((1, N)), np.eye(2)) / N
-    for k in range(1, K + 1):
-        fun, lb, ub = _step_rows(pr, k, [pr.ses[l] for l in _near(pr, k)])
-        lo, hi = np.isfinite(lb), np.isfinite(ub)
-        target = b_nominal[k].ravel()
-        box = np.stack([np.maximum(b[k - 1].ravel() - pr.eta, np.tile(pr.lo, N)),
-                        np.minimum(b[k - 1].ravel() + pr.eta, np.tile(pr.hi, N))], 1)
-        cons = [{"type": "ineq", "fun": lambda z: np.concatenate([(fun(z)[0] - lb)[lo], (ub - fun(z)[0])[hi]]),
-                 "jac": lambda z: np.vstack([fun(z)[1][lo], -fun(z)[1][hi]])}]
-        if k == K:  # line_passage:final
-            cons.append({"type": "eq", "fun": lambda z: avg @ z - pr.p[K, :2], "jac": lambda z: avg})
-        best = None
-        for z0 in (b[k - 1].ravel() + np.tile(pr.p[k, :2] - pr.p[k - 1, :2], N), target, b[k - 1].ravel()):
-            res = minimize(lambda z: float((z - target) @ (z - target)), np.clip(z0, box[:, 0], box[:, 1]),
-                           jac=lambda z: 2 * (z - target), bounds=box, constraints=cons, method="SLSQP",
-                           options={"maxiter": 200})
-            worst = -min(cons[0]["fun"](res.x).min(initial=0.0), 0.0)
-            if best is None or worst < best[0]:
-                best = (worst, res.x)
-            if worst <= TOL:
-                break
-        b[k] = best[1].reshape(N, 2)
+    the target (at first the nominal formation `b_nominal`) that satisfies step k's rows within the
+    step bound of step k - 1: the team walks into each passage rearranging as it must. Where a step
+    has none, the arrangement that step needs on its own is searched for (random starts around the
+    object, seeded by k), the targets of the steps before it blended towards it, and the march
+    resumed from further back (`MARCH_RETRIES` times; then it goes on with the least violating)."""
+    b, target = b_nominal.copy(), b_nominal.copy()
+    back = math.ceil(2 * pr.scenario.team.formation_radius / pr.eta)  # steps a base needs to cross the formation
+    tries: dict[int, int] = {}
+    k = 1
+    while k <= pr.K:
+        worst, b[k] = _arrangement(pr, k, b[k - 1], target[k])
+        if worst > TOL and tries.get(k, 0) < MARCH_RETRIES:
+            tries[k] = tries.get(k, 0) + 1
+            rng = np.random.default_rng(k)
+            for start in [b[k]] + [pr.p[k, :2] + rng.uniform(-1.0, 1.0, b[k].shape) for _ in range(MARCH_STARTS)]:
+                found, need = _arrangement(pr, k, start, start, bounded=False)
+                if found <= TOL:
+                    k0 = max(1, k - back * tries[k])
+                    s = (np.arange(k0, k + 1) - k0 + 1) / (k - k0 + 1)
+                    off, nominal = need - pr.p[k, :2], b_nominal[k0: k + 1] - pr.p[k0: k + 1, None, :2]
+                    target[k0: k + 1] = pr.p[k0: k + 1, None, :2] + s[:, None, None] * off + (1 - s[:, None, None]) * nominal
+                    k = k0
+                    break
+            else:
+                k += 1
+            continue
+        k += 1
     return b
 
 
