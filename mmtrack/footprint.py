@@ -61,7 +61,6 @@ infeasibility in most passages, a base on the wrong side of another's keep-out.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -88,8 +87,9 @@ class FootprintInfeasible(ScenarioError):
     `replans` the re-plans of the object tried before giving up (`mmtrack.plan.plan_offline`).
     """
 
-    def __init__(self, field_path: str, reason: str, obstacles: tuple[str, ...] = (), times: tuple[float, float] | None = None,
-                 spans: tuple[tuple[str, float, float], ...] | None = None, replans: tuple[dict, ...] = ()):
+    def __init__(self, field_path: str, reason: str, obstacles: tuple[str, ...] = (),
+                 times: tuple[float, float] | None = None, spans: tuple[tuple[str, float, float], ...] | None = None,
+                 replans: tuple[dict, ...] = ()):
         self.obstacles = obstacles
         self.times = times
         self.spans = spans if spans is not None else tuple((o, *times) for o in obstacles) if times else ()
@@ -357,14 +357,15 @@ def _check_a_priori(pr: _Problem) -> None:
         k = bad[np.argmax(dp[bad])]
         raise FootprintInfeasible(
             "footprint.max_base_speed",
-            f"the object moves {dp[k]:.3f} m along an axis in one step ({pr.t[k]:.1f}-{pr.t[k + 1]:.1f} s) but the bases "
-            f"may move {pr.eta:.3f} m (max_base_speed x T/K) and the centroid tolerance allows {2 * prm.centroid_tolerance:.3f} m more "
-            f"({_time_span(pr.t[bad])})", (), (float(pr.t[bad].min()), float(pr.t[bad].max())))
+            f"the object moves {dp[k]:.3f} m along an axis in one step ({pr.t[k]:.1f}-{pr.t[k + 1]:.1f} s) but "
+            f"the bases may move {pr.eta:.3f} m (max_base_speed x T/K) and the centroid tolerance allows "
+            f"{2 * prm.centroid_tolerance:.3f} m more ({_time_span(pr.t[bad])})", (),
+            (float(pr.t[bad].min()), float(pr.t[bad].max())))
     # A gap the object passes through: too narrow for a base disc, or closed by the super-ellipses.
     offset = s.team.base.radius + prm.obstacle_margin
-    for l in range(len(pr.ses)):
-        for m in range(l + 1, len(pr.ses)):
-            A, B = pr.ses[l].polygon, pr.ses[m].polygon
+    for ell in range(len(pr.ses)):
+        for m in range(ell + 1, len(pr.ses)):
+            A, B = pr.ses[ell].polygon, pr.ses[m].polygon
             qa, qb = closest_points(A, B)
             width = float(np.linalg.norm(qb - qa))
             if width < 1e-9:
@@ -372,19 +373,21 @@ def _check_a_priori(pr: _Problem) -> None:
             crossing = [k for k in range(pr.K) if segments_cross(pr.p[k, :2], pr.p[k + 1, :2], qa, qb)]
             if not crossing:
                 continue
-            names = (pr.ses[l].name, pr.ses[m].name)
+            names = (pr.ses[ell].name, pr.ses[m].name)
             tk = pr.t[crossing]
             if width < 2 * offset:
                 raise FootprintInfeasible(
-                    "obstacles", f"the passage between {names[0]!r} and {names[1]!r} is {width:.2f} m wide, narrower than a "
-                    f"base with its margin ({2 * offset:.2f} m); the object passes it at {_time_span(tk)}", names,
+                    "obstacles", f"the passage between {names[0]!r} and {names[1]!r} is {width:.2f} m wide, "
+                    f"narrower than a base with its margin ({2 * offset:.2f} m); the object passes it at "
+                    f"{_time_span(tk)}", names,
                     (float(tk.min()), float(tk.max())))
             line = qa + np.linspace(0, 1, 201)[:, None] * (qb - qa)
             free = np.all([se.F(line) >= se.rho for se in pr.ses], axis=0)
             if not free.any():
                 raise FootprintInfeasible(
-                    "obstacles", f"the super-ellipse approximations of {names[0]!r} and {names[1]!r} close their passage "
-                    f"({width:.2f} m wide, a base needs {2 * offset:.2f} m); the object passes it at {_time_span(tk)}", names,
+                    "obstacles", f"the super-ellipse approximations of {names[0]!r} and {names[1]!r} close their "
+                    f"passage ({width:.2f} m wide, a base needs {2 * offset:.2f} m); the object passes it at "
+                    f"{_time_span(tk)}", names,
                     (float(tk.min()), float(tk.max())))
 
 
@@ -405,7 +408,8 @@ def _violations(pr: _Problem, b: np.ndarray, th: np.ndarray | None) -> dict[str,
     }
     if prm.formulation == "reach":
         out["reach"] = np.maximum(np.linalg.norm(b - pr.g, axis=-1) - prm.reach_max, 0.0)
-        out["reach object"] = np.maximum(prm.reach_object_distance - np.linalg.norm(b - pr.p[:, None, :2], axis=-1), 0.0)
+        out["reach object"] = np.maximum(
+            prm.reach_object_distance - np.linalg.norm(b - pr.p[:, None, :2], axis=-1), 0.0)
     out["final centroid"] = np.atleast_1d(cen[-1])
     if th is not None:
         out["unicycle"] = np.abs(_unicycle_residual(b, th))
@@ -427,8 +431,9 @@ def _diagnose(pr: _Problem, b: np.ndarray, th: np.ndarray | None, status: str) -
     if obst.any():
         ks, ls = np.nonzero(obst.any(axis=1))
         order = list(dict.fromkeys(ls[np.argsort(ks, kind="stable")]))
-        spans = tuple((pr.ses[l].name, float(pr.t[ks[ls == l]].min()), float(pr.t[ks[ls == l]].max())) for l in order)
-        parts = [f"{pr.ses[l].name!r} at {_time_span(pr.t[ks[ls == l]])}" for l in order]
+        spans = tuple((pr.ses[ell].name, float(pr.t[ks[ls == ell]].min()), float(pr.t[ks[ls == ell]].max()))
+                      for ell in order)
+        parts = [f"{pr.ses[ell].name!r} at {_time_span(pr.t[ks[ls == ell]])}" for ell in order]
         tk = pr.t[ks]
         return FootprintInfeasible(
             "obstacles", f"no collision-free base positions ({status}): the bases still overlap the super-ellipse of "
@@ -437,17 +442,20 @@ def _diagnose(pr: _Problem, b: np.ndarray, th: np.ndarray | None, status: str) -
     for kind, amount in v.items():
         if amount.size and amount.max() > TOL:
             ks = np.unique(np.nonzero(amount > TOL)[0])
-            ks = np.array([pr.K]) if kind == "final centroid" else np.minimum(ks + (kind in ("step", "unicycle", "yaw rate")), pr.K)
+            ks = (np.array([pr.K]) if kind == "final centroid"
+                  else np.minimum(ks + (kind in ("step", "unicycle", "yaw rate")), pr.K))
             # per obstacle, the violating steps where it is within reach or a base is on its super-ellipse
-            near = {l: [k for k in ks if l in _near(pr, k) or (margin[k, :, l] < 1e-3).any()] for l in range(len(pr.ses))}
-            spans = tuple((pr.ses[l].name, float(pr.t[k].min()), float(pr.t[k].max())) for l, k in near.items() if k)
+            near = {ell: [k for k in ks if ell in _near(pr, k) or (margin[k, :, ell] < 1e-3).any()]
+                    for ell in range(len(pr.ses))}
+            spans = tuple((pr.ses[ell].name, float(pr.t[k].min()), float(pr.t[k].max()))
+                          for ell, k in near.items() if k)
             names = tuple(n for n, _, _ in spans)
             against = f", where the bases pass {', '.join(repr(n) for n in names)}" if names else ""
             return FootprintInfeasible(
                 "obstacles" if names else "footprint",
                 f"no feasible base trajectories ({status}): the {kind} constraint is violated by up to "
-                f"{amount.max():.3g} at {_time_span(pr.t[ks])}{against}", names, (float(pr.t[ks].min()), float(pr.t[ks].max())),
-                spans)
+                f"{amount.max():.3g} at {_time_span(pr.t[ks])}{against}", names,
+                (float(pr.t[ks].min()), float(pr.t[ks].max())), spans)
     return FootprintInfeasible("footprint", f"SNOPT failed ({status}) although no constraint is violated")
 
 
@@ -488,21 +496,26 @@ def _step_rows(pr: _Problem, k: int, ses: list[SuperEllipse]):
         dR = (R[..., None] ** (1 - n)) * np.abs(d) ** (n - 1) * np.sign(d) / s_l  # (N, L, 2)
         Jo = np.zeros((N, len(ses), N, 2))
         Jo[np.arange(N), :, np.arange(N), :] = dR
-        rows.append((R - 1).ravel()); J.append(Jo.reshape(-1, 2 * N))
+        rows.append((R - 1).ravel())
+        J.append(Jo.reshape(-1, 2 * N))
         # base distances (squared) and line_passage:object_height
         dv, dist = _spread_rows(B, pr.pairs)
         Jd = np.zeros((P, N, 2))
         Jd[np.arange(P), pr.pairs[:, 0]] = 2 * dv
         Jd[np.arange(P), pr.pairs[:, 1]] = -2 * dv
-        rows.append(dist**2); J.append(Jd.reshape(P, 2 * N))
+        rows.append(dist**2)
+        J.append(Jd.reshape(P, 2 * N))
         Jh = -prm.kappa / P * (Jd / (2 * dist[:, None, None])).sum(axis=0)
-        rows.append([pr.z_ref - prm.kappa * dist.mean() - pr.p[k, 2]]); J.append(Jh.reshape(1, 2 * N))
+        rows.append([pr.z_ref - prm.kappa * dist.mean() - pr.p[k, 2]])
+        J.append(Jh.reshape(1, 2 * N))
         if z_rows:  # line_passage:centroid, scaled: ||(c - p) / eps||^2 <= 1
             e = (B.mean(axis=0) - p_xy) / prm.centroid_tolerance
-            rows.append([e @ e]); J.append(np.tile(2 * e / (N * prm.centroid_tolerance), N)[None])
+            rows.append([e @ e])
+            J.append(np.tile(2 * e / (N * prm.centroid_tolerance), N)[None])
         if reach:
             r, Jr = _reach_rows(pr, k, B)
-            rows.append(r); J.append(Jr)
+            rows.append(r)
+            J.append(Jr)
         return np.concatenate(rows), np.vstack(J)
 
     lb = [np.zeros(N * len(ses)), np.full(P, prm.min_base_distance**2), [-prm.height_tolerance], [-np.inf] * z_rows]
@@ -551,7 +564,7 @@ def _unicycle_rows(N: int):
 def _near(pr: _Problem, k: int) -> list[int]:
     """Obstacles whose super-ellipse is within reach of the bases at step k."""
     reach = pr.scenario.team.formation_radius + REACH_SLACK
-    return [l for l, se in enumerate(pr.ses) if np.all(np.abs(pr.p[k, :2] - se.center) <= se.semi_axes + reach)]
+    return [ell for ell, se in enumerate(pr.ses) if np.all(np.abs(pr.p[k, :2] - se.center) <= se.semi_axes + reach)]
 
 
 def _warm_start(pr: _Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -572,11 +585,12 @@ MARCH_RETRIES = 3  # re-marches from further back before the march accepts a vio
 MARCH_STARTS = 40  # random starts of the search for an arrangement a step needs
 
 
-def _arrangement(pr: _Problem, k: int, prev: np.ndarray, target: np.ndarray, bounded: bool = True) -> tuple[float, np.ndarray]:
+def _arrangement(pr: _Problem, k: int, prev: np.ndarray, target: np.ndarray,
+                 bounded: bool = True) -> tuple[float, np.ndarray]:
     """Bases (N, 2) nearest `target` that satisfy step k's rows, within the step bound of `prev` if
     `bounded` (SLSQP from three starts); returns the worst row violation (0 if feasible) and the bases."""
     N, K = pr.N, pr.K
-    fun, lb, ub = _step_rows(pr, k, [pr.ses[l] for l in _near(pr, k)])
+    fun, lb, ub = _step_rows(pr, k, [pr.ses[ell] for ell in _near(pr, k)])
     lo, hi = np.isfinite(lb), np.isfinite(ub)
     box = np.tile(np.stack([pr.lo, pr.hi], 1), (N, 1))
     if bounded:
@@ -591,8 +605,8 @@ def _arrangement(pr: _Problem, k: int, prev: np.ndarray, target: np.ndarray, bou
     for z0 in (prev.ravel() + np.tile(pr.p[k, :2] - pr.p[k - 1, :2], N), t, prev.ravel()):
         res = minimize(lambda z: float((z - t) @ (z - t)), np.clip(z0, box[:, 0], box[:, 1]), jac=lambda z: 2 * (z - t),
                        bounds=box, constraints=cons, method="SLSQP", options={"maxiter": 200})
-        worst = max(-min(c["fun"](res.x).min(initial=0.0), 0.0) if c["type"] == "ineq" else np.abs(c["fun"](res.x)).max()
-                    for c in cons)
+        worst = max(-min(c["fun"](res.x).min(initial=0.0), 0.0) if c["type"] == "ineq"
+                    else np.abs(c["fun"](res.x)).max() for c in cons)
         if worst < best[0]:
             best = (worst, res.x.reshape(N, 2))
         if worst <= TOL:
@@ -622,7 +636,8 @@ def _march(pr: _Problem, b_nominal: np.ndarray) -> np.ndarray:
                     k0 = max(1, k - back * tries[k])
                     s = (np.arange(k0, k + 1) - k0 + 1) / (k - k0 + 1)
                     off, nominal = need - pr.p[k, :2], b_nominal[k0: k + 1] - pr.p[k0: k + 1, None, :2]
-                    target[k0: k + 1] = pr.p[k0: k + 1, None, :2] + s[:, None, None] * off + (1 - s[:, None, None]) * nominal
+                    target[k0: k + 1] = (pr.p[k0: k + 1, None, :2] + s[:, None, None] * off
+                                         + (1 - s[:, None, None]) * nominal)
                     k = k0
                     break
             else:
@@ -686,7 +701,7 @@ def _solve_window(pr: _Problem, ks: int, ke: int, active: list[set[int]], b: np.
             prog.AddLinearConstraint(x[0], b[k - 1].ravel() - eta, b[k - 1].ravel() + eta)
         else:
             prog.AddLinearConstraint(step, -eta, eta, np.r_[x[j - 1], x[j]])
-        fun, lb, ub = _step_rows(pr, k, [pr.ses[l] for l in sorted(active[k])])
+        fun, lb, ub = _step_rows(pr, k, [pr.ses[ell] for ell in sorted(active[k])])
         prog.AddConstraint(drake_evaluator(fun), lb, ub, x[j], f"step {k}")
         prog.AddCost(cost, x[j])
     if ke < K:
@@ -700,7 +715,8 @@ def _solve_window(pr: _Problem, ks: int, ke: int, active: list[set[int]], b: np.
         for k in range(1, K + 1):
             prog.AddConstraint(_unicycle_rows(N), np.zeros(N), np.zeros(N),
                                np.r_[b_all[k - 1], b_all[k], th_var[k - 1], th_var[k]], f"unicycle {k}")
-            prog.AddLinearConstraint(dth, np.full(N, -pr.yaw_step), np.full(N, pr.yaw_step), np.r_[th_var[k - 1], th_var[k]])
+            prog.AddLinearConstraint(dth, np.full(N, -pr.yaw_step), np.full(N, pr.yaw_step),
+                                     np.r_[th_var[k - 1], th_var[k]])
         prog.SetInitialGuess(th_var, th)
     prog.SetInitialGuess(x, b[ks: ke + 1].reshape(n, 2 * N))
     t0 = time.perf_counter()
@@ -770,11 +786,11 @@ def _solve(pr: _Problem, b_warm: np.ndarray, th: np.ndarray) -> _Solution:
             if not ok and failed is None:
                 failed = status
         v = _violations(pr, b, th_sol)
-        missing = {(int(k), int(l)) for k, _, l in zip(*np.nonzero(v["obstacle"] > TOL)) if l not in active[k]}
+        missing = {(int(k), int(ell)) for k, _, ell in zip(*np.nonzero(v["obstacle"] > TOL)) if ell not in active[k]}
         if not missing:
             break
-        for k, l in missing:  # rows left out as out of reach: add them and solve again
-            active[k].add(l)
+        for k, ell in missing:  # rows left out as out of reach: add them and solve again
+            active[k].add(ell)
     return _Solution(b, th_sol, v, windows, failed, statuses[-1] if statuses else "no window", solve_time, solves, cost,
                      n_vars, pr.N * sum(len(a) for a in active))
 
@@ -814,7 +830,8 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial) -> FootprintP
         max_unicycle_residual_m=None if th_sol is None else float(np.abs(_unicycle_residual(b, th_sol)).max()),
         max_yaw_step_rad=None if th_sol is None else float(np.abs(np.diff(th_sol, axis=0)).max()),
         cost=sol.cost,
-        solver_status=f"{len(sol.windows)} windows, " + ("all optimal" if sol.failed is None else f"{sol.failed}, iterate feasible"),
+        solver_status=f"{len(sol.windows)} windows, "
+        + ("all optimal" if sol.failed is None else f"{sol.failed}, iterate feasible"),
         solve_time_s=sol.solve_time, total_time_s=time.perf_counter() - t_start,
         solves=sol.solves, n_variables=sol.n_vars, n_obstacle_rows=sol.n_obstacle_rows,
         windows=tuple(sol.windows),

@@ -149,7 +149,8 @@ class World:
         """The commented YAML text (loads back to `scenario`)."""
         s = self.scenario
         lines = [f"# {h}".rstrip() for h in self.header]
-        lines += [f"name: {s['name']}", f"seed: {s['seed']}", "", f"workspace: {_flow(s['workspace'])}", "", "obstacles:"]
+        lines += [f"name: {s['name']}", f"seed: {s['seed']}", "", f"workspace: {_flow(s['workspace'])}", "",
+                  "obstacles:"]
         for i, obs in enumerate(s["obstacles"]):
             if i in self.obstacle_notes:
                 lines.append(f"  # {self.obstacle_notes[i]}")
@@ -230,7 +231,8 @@ def planner_superellipses(polygons: list) -> list[SuperEllipse]:
     where they stand, as `scenario_superellipses` does (the fit's result depends on the position)."""
     fp = FootprintParams()
     offset = BASE_RADIUS + fp.obstacle_margin
-    return [fit_superellipse("", counter_clockwise(np.array(v, float)), offset, fp.superellipse_exponent) for v in polygons]
+    return [fit_superellipse("", counter_clockwise(np.array(v, float)), offset, fp.superellipse_exponent)
+            for v in polygons]
 
 
 def base_corridor(ses: list[SuperEllipse], x_range: tuple[float, float], y_pass: float) -> float:
@@ -285,7 +287,8 @@ def _barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: f
             edges = [y_far + rest * i / max(n_walls, 1) for i in range(n_walls + 1)]
             for i in range(n_walls):
                 y0, y1 = sorted((edges[i], edges[i + 1]))
-                out.append({"name": f"b{k}_wall_{side}{i + 1}", "height": OBSTACLE_HEIGHT, "polygon": _rect(x0, x1, y0, y1)})
+                out.append({"name": f"b{k}_wall_{side}{i + 1}", "height": OBSTACLE_HEIGHT,
+                            "polygon": _rect(x0, x1, y0, y1)})
         return out
 
     def corridor_of(shape: str, pieces: list[dict]) -> float:
@@ -402,7 +405,8 @@ def _layout(rng: np.random.Generator, p: WorldParams, ops: list[str]) -> _Layout
         if ops[k] == "either":
             stations.append(Station(name, "either", xy, ((xy[0], _num(y + offset)), (xy[0], _num(y - offset)))))
         elif ops[k] == "patrol":
-            stations.append(Station(name, "patrol", xy, patrol_point=(xy[0], _num(y - math.copysign(PATROL_DISTANCE, y)))))
+            stations.append(Station(name, "patrol", xy,
+                                    patrol_point=(xy[0], _num(y - math.copysign(PATROL_DISTANCE, y)))))
         else:
             stations.append(Station(name, ops[k], xy))
         prev = np.array(xy)
@@ -442,9 +446,9 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
 
     obstacles, notes = [], {}
     for k, b in enumerate(barriers):
-        notes[len(obstacles)] = (f"Barrier {k + 1}, x in [{b.x[0]}, {b.x[1]}]: {b.shape} passage, {b.width} m wide at its "
-                                 f"narrowest (y in [{_num(b.y_pass - b.width / 2)}, {_num(b.y_pass + b.width / 2)}]), "
-                                 f"{b.corridor:.2f} m free for a base centre.")
+        notes[len(obstacles)] = (f"Barrier {k + 1}, x in [{b.x[0]}, {b.x[1]}]: {b.shape} passage, {b.width} m wide "
+                                 f"at its narrowest (y in [{_num(b.y_pass - b.width / 2)}, "
+                                 f"{_num(b.y_pass + b.width / 2)}]), {b.corridor:.2f} m free for a base centre.")
         obstacles += b.pieces
     for k, st in enumerate(stations):
         if st.op == "either":
@@ -475,11 +479,13 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
         "footprint": {"n_steps": horizon},
     }
     defaults = WorldParams()
-    changed = [f"{f.name}={getattr(p, f.name)!r}" for f in fields(WorldParams) if getattr(p, f.name) != getattr(defaults, f.name)]
+    changed = [f"{f.name}={getattr(p, f.name)!r}" for f in fields(WorldParams)
+               if getattr(p, f.name) != getattr(defaults, f.name)]
     header = (
         f"Generated world: {K} barrier{'s' * (K > 1)} with one passage{' each' * (K > 1)}, {n_robots} mobile Pandas, "
         f"task `{task_kind}`.",
-        f"Made by mmtrack.worlds.build_world({seed}, {n_robots}, {K}, {task_kind!r}, {', '.join(changed)})" if changed else
+        f"Made by mmtrack.worlds.build_world({seed}, {n_robots}, {K}, {task_kind!r}, "
+        f"{', '.join(changed)})" if changed else
         f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind} --out FILE`",
         "(the same arguments give the same file). Same format as data/paper.yaml, which documents it.",
         "",
@@ -504,7 +510,8 @@ def _free_obstacles(rng: np.random.Generator, p: WorldParams, faces: list[tuple[
     for i in range(int(rng.integers(p.free_obstacles[0], p.free_obstacles[1] + 1))):
         for _ in range(100):
             radius = rng.uniform(0.4, 0.7)  # circumscribed
-            c = np.array([rng.uniform(radius, x_max - radius), rng.uniform(-y_max + radius + 0.1, y_max - radius - 0.1)])
+            c = np.array([rng.uniform(radius, x_max - radius),
+                          rng.uniform(-y_max + radius + 0.1, y_max - radius - 0.1)])
             if (all(_segment_distance(c, a, b) >= 2.3 + 1.2 * radius for a, b in segments)
                     and all(c[0] + radius + 0.8 <= x0 or c[0] - radius - 0.8 >= x1 for x0, x1 in faces)
                     and all(np.linalg.norm(c - c2) >= radius + r2 + 1.0 for c2, r2 in placed)):
@@ -521,7 +528,8 @@ def _free_obstacles(rng: np.random.Generator, p: WorldParams, faces: list[tuple[
             m = int(rng.integers(5, 7))
             ang = rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(m) / m
             out.append({"name": name, "height": OBSTACLE_HEIGHT,
-                        "polygon": [[_num(c[0] + radius * math.cos(t)), _num(c[1] + radius * math.sin(t))] for t in ang]})
+                        "polygon": [[_num(c[0] + radius * math.cos(t)), _num(c[1] + radius * math.sin(t))]
+                                    for t in ang]})
     return out
 
 
@@ -584,7 +592,8 @@ def _task(p: WorldParams, start: np.ndarray, stations: list[Station], legs: list
             conjuncts.append(held[0] if len(held) == 1 else f"({held[0]} | {held[1]})")
             stay(t + 2)
         where = " or ".join(str(list(c)) for c in st.targets)
-        notes.append(f"  {st.name} ({st.op}): {where} at {t} s" + (f"; patrol point {list(st.patrol_point)}" if st.patrol_point else ""))
+        notes.append(f"  {st.name} ({st.op}): {where} at {t} s"
+                     + (f"; patrol point {list(st.patrol_point)}" if st.patrol_point else ""))
         prev_points = targets
     horizon = math.ceil(times[-1])
     conjuncts.append(f"G[0, {horizon}](clearance >= {cl})")

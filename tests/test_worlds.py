@@ -85,7 +85,8 @@ def test_generated_world_passes_check(seed, n, k, kind):
     centres = np.array([q.center for q in predicates(phi) if q.center is not None])
     assert len(centres) >= k
     assert s.clearance(centres).min() >= WAYPOINT_CLEARANCE
-    assert np.all((centres[:, 0] > x0 + 1.05) & (centres[:, 0] < x1 - 1.05) & (centres[:, 1] > y0 + 1.05) & (centres[:, 1] < y1 - 1.05))
+    assert np.all((centres[:, 0] > x0 + 1.05) & (centres[:, 0] < x1 - 1.05)
+                  & (centres[:, 1] > y0 + 1.05) & (centres[:, 1] < y1 - 1.05))
 
     # The task is satisfiable: the generator's witness along the route satisfies phi, clearance
     # included, at the route's speed (so well below max_object_speed).
@@ -193,7 +194,8 @@ def test_generator_parameters():
         build_world(7, 3, 3, passage_wide=(1.5, 1.6))
     with pytest.raises(ScenarioError, match=r"^passage_width: needs 0 <= lo <= hi"):
         build_world(7, 3, 3, passage_width=(1.8, 1.5))
-    with pytest.raises(ScenarioError, match=r"^passage_width: a 1.4 m square passage leaves a base centre 0\.\d\d m between"):
+    with pytest.raises(ScenarioError,
+                       match=r"^passage_width: a 1.4 m square passage leaves a base centre 0\.\d\d m between"):
         build_world(7, 3, 3, passage_width=(1.4, 1.4), base_corridor=0.8)
 
 
@@ -230,8 +232,9 @@ def test_a_small_world_plans():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed,n,k,kind", [(10, 2, 2, "sequence"), (11, 3, 3, "sequence"), (12, 4, 2, "sequence"),
-                                           (13, 2, 3, "eventually"), (14, 3, 2, "eventually"), (15, 4, 1, "eventually")])
+@pytest.mark.parametrize("seed,n,k,kind", [(10, 2, 2, "sequence"), (11, 3, 3, "sequence"),
+                                           (12, 4, 2, "sequence"), (13, 2, 3, "eventually"),
+                                           (14, 3, 2, "eventually"), (15, 4, 1, "eventually")])
 def test_sequence_and_eventually_worlds_plan(seed, n, k, kind):
     s = build_world(seed, n, k, kind).to_scenario()
     plan = plan_offline(s)
