@@ -516,7 +516,7 @@ def _step_rows(pr: _Problem, k: int, ses: list[SuperEllipse]):
         Jd[np.arange(P), pr.pairs[:, 0]] = 2 * dv
         Jd[np.arange(P), pr.pairs[:, 1]] = -2 * dv
         rows.append(dist**2); J.append(Jd.reshape(P, 2 * N))
-        Jh = -prm.kappa / P * (Jd / (2 * dist[:, None, None])).sum(axis=0)
+        Jh = -prm.kappa / P * (Jd / (2 * np.maximum(dist, 1e-12)[:, None, None])).sum(axis=0)
         rows.append([pr.z_ref - prm.kappa * dist.mean() - pr.p[k, 2]]); J.append(Jh.reshape(1, 2 * N))
         if z_rows:  # line_passage:centroid, scaled: ||(c - p) / eps||^2 <= 1
             e = (B.mean(axis=0) - p_xy) / prm.centroid_tolerance
@@ -589,7 +589,8 @@ def _warm_start(pr: _Problem) -> tuple[np.ndarray, np.ndarray]:
     return b, np.tile(np.unwrap(heading)[:, None], (1, pr.N))
 
 
-MARCH_RETRIES = 3  # re-marches from further back before the march accepts a violating step
+MARCH_RETRIES = 6  # re-marches towards one step's needed arrangement, each from further back
+MARCH_REMARCHES = 12  # re-marches in all, before the march goes on with the least violating steps
 MARCH_STARTS = 40  # random starts of the search for an arrangement a step needs
 
 
@@ -621,34 +622,42 @@ def _arrangement(pr: _Problem, k: int, prev: np.ndarray, target: np.ndarray, bou
     return best
 
 
+def _needed_arrangement(pr: _Problem, k: int, near: np.ndarray) -> np.ndarray | None:
+    """Bases (N, 2) satisfying step k's rows regardless of the step bound: from `near`, then from
+    `MARCH_STARTS` random starts around the object (seeded by k); None if none is found."""
+    rng = np.random.default_rng(k)
+    for start in [near] + [pr.p[k, :2] + rng.uniform(-1.0, 1.0, near.shape) for _ in range(MARCH_STARTS)]:
+        worst, bases = _arrangement(pr, k, start, start, bounded=False)
+        if worst <= TOL:
+            return bases
+    return None
+
+
 def _march(pr: _Problem, b_nominal: np.ndarray) -> np.ndarray:
     """A warm start (K+1, N, 2) for the reach band: step by step from b[0], the arrangement nearest
     the target (at first the nominal formation `b_nominal`) that satisfies step k's rows within the
     step bound of step k - 1: the team walks into each passage rearranging as it must. Where a step
-    has none, the arrangement that step needs on its own is searched for (random starts around the
-    object, seeded by k), the targets of the steps before it blended towards it, and the march
-    resumed from further back (`MARCH_RETRIES` times; then it goes on with the least violating)."""
+    has none, the targets of the steps before it are blended towards the arrangement that step
+    needs on its own (`_needed_arrangement`) and the march resumed from further back each time
+    (`MARCH_RETRIES` times per step, `MARCH_REMARCHES` in all; then it goes on with the least violating)."""
     b, target = b_nominal.copy(), b_nominal.copy()
     back = math.ceil(2 * pr.scenario.team.formation_radius / pr.eta)  # steps a base needs to cross the formation
     tries: dict[int, int] = {}
+    needs: dict[int, np.ndarray | None] = {}
     k = 1
     while k <= pr.K:
         worst, b[k] = _arrangement(pr, k, b[k - 1], target[k])
-        if worst > TOL and tries.get(k, 0) < MARCH_RETRIES:
-            tries[k] = tries.get(k, 0) + 1
-            rng = np.random.default_rng(k)
-            for start in [b[k]] + [pr.p[k, :2] + rng.uniform(-1.0, 1.0, b[k].shape) for _ in range(MARCH_STARTS)]:
-                found, need = _arrangement(pr, k, start, start, bounded=False)
-                if found <= TOL:
-                    k0 = max(1, k - back * tries[k])
-                    s = (np.arange(k0, k + 1) - k0 + 1) / (k - k0 + 1)
-                    off, nominal = need - pr.p[k, :2], b_nominal[k0: k + 1] - pr.p[k0: k + 1, None, :2]
-                    target[k0: k + 1] = pr.p[k0: k + 1, None, :2] + s[:, None, None] * off + (1 - s[:, None, None]) * nominal
-                    k = k0
-                    break
-            else:
-                k += 1
-            continue
+        if worst > TOL and tries.get(k, 0) < MARCH_RETRIES and sum(tries.values()) < MARCH_REMARCHES:
+            if k not in needs:
+                needs[k] = _needed_arrangement(pr, k, b[k])
+            if needs[k] is not None:
+                tries[k] = tries.get(k, 0) + 1
+                k0 = max(1, k - back * tries[k])
+                s = (np.arange(k0, k + 1) - k0 + 1)[:, None, None] / (k - k0 + 1)
+                off, nominal = needs[k] - pr.p[k, :2], b_nominal[k0: k + 1] - pr.p[k0: k + 1, None, :2]
+                target[k0: k + 1] = pr.p[k0: k + 1, None, :2] + s * off + (1 - s) * nominal
+                k = k0
+                continue
         k += 1
     return b
 

@@ -10,9 +10,10 @@ team's footprint, so it may pass where the bases cannot (eq_passage:opt infeasib
 O over [t1, t2]). The object is then planned again for a stronger task,
 phi & G[t1 - pad, t2 + pad](clearance_O >= c + `footprint.replan_clearance_step`), c the failed
 path's least clearance from O over that window (pad: the time the object takes to travel the
-formation's diameter), so that it passes O farther away (through the middle of a passage, or
-round the other side); at most `footprint.max_replans` times, each recorded in `replans`. The
-robustness reported is always the scenario's own phi's.
+formation's diameter), and the same for the obstacles it passes as closely there (the other side
+of a gap), so that it passes farther away (through the middle of a passage, or round the other
+side); at most `footprint.max_replans` times, each recorded in `replans`. The robustness reported
+is always the scenario's own phi's.
 `run_plan(scenario, out_dir, force)` writes into a temporary directory beside `out_dir` and renames
 it into place only when everything succeeded, so an error never leaves a half-written result.
 """
@@ -229,19 +230,23 @@ def clearance_task(scenario: Scenario, obstacle: str, t0: float, t1: float, clea
 
 
 def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula, e: FootprintInfeasible) -> tuple[Formula, list[str]]:
-    """`target` & one clearance_task per obstacle span of `e`, each asking replan_clearance_step (m)
-    more than the failed path's least clearance from that obstacle over the padded span."""
+    """`target` & clearance_tasks over each obstacle span of `e` (padded): for its obstacle and for
+    every other one the failed path passes as closely there (the other side of a gap: more clearance
+    from one side alone would only push the object to the other), each asking
+    `replan_clearance_step` (m) more than the failed path's least clearance from it over the window."""
     pad = 2 * scenario.team.formation_radius / scenario.task.max_object_speed
-    T = scenario.task.horizon
+    step = scenario.footprint.replan_clearance_step
     traj = plan.object_trajectory
     parts, changes = [target], []
     for name, t1, t2 in e.spans:
-        a, b = max(0.0, t1 - pad), min(T, t2 + pad)
-        obs = next(o for o in scenario.obstacles if o.name == name)
-        c = float(obs.signed_distance(sample_trajectory(traj, np.linspace(a, b, 101))).min()) + scenario.footprint.replan_clearance_step
-        task = clearance_task(scenario, name, round(a, 1), round(b, 1), c)
-        parts.append(task)
-        changes.append(str(task))
+        a, b = max(0.0, t1 - pad), min(scenario.task.horizon, t2 + pad)
+        p = sample_trajectory(traj, np.linspace(a, b, 101))
+        c = {o.name: float(o.signed_distance(p).min()) for o in scenario.obstacles}
+        for other in sorted(n for n in c if c[n] <= c[name] + step):
+            task = clearance_task(scenario, other, round(a, 1), round(b, 1), c[other] + step)
+            if str(task) not in changes:
+                parts.append(task)
+                changes.append(str(task))
     return And(tuple(parts)), changes
 
 

@@ -348,16 +348,16 @@ def gap_world(gap: float, block: float = 1.0, max_replans: int = 3, maps2_iterat
 
 def test_replanning_takes_the_object_round_a_gap_the_bases_cannot_pass():
     """MAPS^2 goes straight through the 1.2 m gap (0.6 m clearance, the task asks 0.5 m), where three
-    bases in their reach bands do not fit; the re-plan asks more clearance from both blocks there,
-    and the object goes round one of them."""
+    bases in their reach bands do not fit; the re-plan asks more clearance from both blocks there
+    (the one named and the other side of the gap), and the object goes round one of them."""
     s = gap_world(1.2)
     plan = plan_offline(s)
     assert len(plan.replans) == 1
     r = plan.replans[0]
-    assert set(r["obstacles"]) == {"block_north", "block_south"} and "super-ellipse" in r["reason"]
+    assert r["obstacles"] and set(r["obstacles"]) <= {"block_north", "block_south"} and "super-ellipse" in r["reason"]
     lo, hi = r["times_s"]
     assert 5.0 <= lo <= hi <= 25.0
-    assert len(r["change"]) == 2 and all("clearance(block_" in c for c in r["change"])
+    assert sorted(c.split("](")[1].split(")")[0] for c in r["change"]) == ["clearance(block_north", "clearance(block_south"]
     y = plan.samples().p_WO[:, 1]
     assert np.abs(y).max() > 0.6 + 1.0 + 0.5  # beyond a block, with the task's clearance
     # the robustness reported is the scenario's own phi's, and the plan is the footprint planner's
@@ -377,7 +377,7 @@ def test_hopeless_replanning_exhausts_its_budget_naming_obstacles_and_times():
     with pytest.raises(FootprintInfeasible) as e:
         plan_offline(s)
     err = e.value
-    assert set(err.obstacles) == {"block_north", "block_south"} and err.field == "obstacles"
+    assert err.obstacles and set(err.obstacles) <= {"block_north", "block_south"} and err.field == "obstacles"
     assert 5.0 <= err.times[0] <= err.times[1] <= 25.0
     assert str(err).endswith("(after 2 re-plans of the object)") and "\n" not in str(err)
     assert [r["seed"] for r in err.replans] == [0, 1]
