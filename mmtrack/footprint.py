@@ -590,7 +590,7 @@ def _warm_start(pr: _Problem) -> tuple[np.ndarray, np.ndarray]:
 
 
 MARCH_RETRIES = 6  # re-marches towards one step's needed arrangement, each from further back
-MARCH_REMARCHES = 12  # re-marches in all, before the march goes on with the least violating steps
+MARCH_REMARCHES = 24  # re-marches in all, before the march goes on with the least violating steps
 MARCH_STARTS = 40  # random starts of the search for an arrangement a step needs
 
 
