@@ -20,6 +20,7 @@ SUMMARY_KEYS = {
     "stl_robustness_executed", "min_obstacle_distance_m", "min_self_distance_m", "object_position_error_max_m",
     "object_position_error_rms_m", "base_tracking_error_max_m", "grasp_stretch_max_m", "ik_solves", "ik_failures",
     "ik_solve_ms_p50", "ik_solve_ms_p99", "maps2_time_s", "footprint_time_s", "success", "contacts", "actuation",
+    "base_within_nu_fraction", "replans", "max_base_grasp_distance_m", "min_base_object_distance_m",
 }
 
 
@@ -40,6 +41,9 @@ def test_run_quick_in_full(tmp_path):
     assert summary["min_obstacle_distance_m"] > 0 and summary["min_self_distance_m"] > 0
     assert summary["grasp_stretch_max_m"] < 0.01
     assert 0.0 <= summary["base_within_nu_fraction"] <= 1.0
+    plan_summary = json.loads((out / "plan_summary.json").read_text())
+    for key in ("replans", "max_base_grasp_distance_m", "min_base_object_distance_m"):
+        assert summary[key] == plan_summary[key], key
     assert summary["ik_solves"] == 199
     assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20000
     assert set(summary["actuation"]) == {"base_xy", "base_yaw", "arm_joints_1_4", "arm_joints_5_7"}
