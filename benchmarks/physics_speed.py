@@ -1,65 +1,82 @@
-"""The closed loop at two plant steps, side by side: the fast default against the 1 ms reference.
+"""The closed loop under two (or more) physics settings, side by side: the default against the reference.
 
-For each step: wall time of the simulation and of the judging, the real-time factor, and the outcomes
-that must agree (success, executed robustness, minimum obstacle and self distances, grasp stretch,
-contacts, object error).
+The reference is today's earlier physics: Drake's explicit `LinearBushingRollPitchYaw` grasp at a 1 ms
+plant step (`REFERENCE_PHYSICS`); the default is the same bushing gains as implicit SAP distance
+constraints (`team.grasp_model: implicit_bushing`) at the scenario's step. For each setting: wall time of
+the simulation (and how much of it waited for the IK process) and of the judging, the real-time factor,
+and the outcomes that must agree (success, executed robustness, minimum obstacle and self distances,
+grasp stretch, contacts, object error), then the ratios and differences against the first setting.
 
-    .venv/bin/python benchmarks/physics_speed.py [--scenario data/paper.yaml] [--steps 0.001 0.002] [--until T]
+    .venv/bin/python benchmarks/physics_speed.py [--scenario data/paper.yaml] [--until T]
+        [--setting 'label:path=value,path=value' ...]
 """
 from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import time
 
 import pandas as pd
+import yaml
 
 from mmtrack import analysis
 from mmtrack.closed_loop import simulate_closed_loop
 from mmtrack.plan import plan_offline
-from mmtrack.scenario import load_scenario
+from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict
+from mmtrack.sweep import set_path
 from mmtrack.team import initial_configuration
 
+SETTINGS = ["reference:" + ",".join(f"{k}={v}" for k, v in REFERENCE_PHYSICS.items()), "default:"]
 
-def with_step(scenario, dt: float):
-    plant = copy.deepcopy(scenario.simulation.plant)
-    plant.time_step = dt
-    return dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, plant=plant))
+
+def parse_setting(spec: str) -> tuple[str, dict]:
+    """'label:path=value,...' -> (label, {path: value}) with YAML values."""
+    label, _, pairs = spec.partition(":")
+    values = {}
+    for item in filter(None, pairs.split(",")):
+        path, _, value = item.partition("=")
+        values[path] = yaml.safe_load(value)
+    return label, values
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="data/paper.yaml")
-    parser.add_argument("--steps", type=float, nargs="+", default=[0.001, 0.002])
     parser.add_argument("--until", type=float, default=None)
+    parser.add_argument("--setting", action="append", default=None, help="label:path=value,... (repeat)")
     args = parser.parse_args(argv)
-    base = load_scenario(args.scenario)
+    data = read_yaml(args.scenario)
+    base = scenario_from_dict(data, source=args.scenario)
     samples = plan_offline(base).samples()
     q0 = initial_configuration(base)
     rows = []
-    for dt in args.steps:
-        s = with_step(base, dt)
+    for label, values in map(parse_setting, args.setting or SETTINGS):
+        d = copy.deepcopy(data)
+        for path, value in values.items():
+            set_path(d, path, value)
+        s = scenario_from_dict(d, source=args.scenario)
         result = simulate_closed_loop(s, samples, until=args.until, q0=q0)
         t0 = time.perf_counter()
         e = analysis.judge(s, samples, result).execution
         judge_s = time.perf_counter() - t0
-        rows.append(dict(time_step_ms=1000 * dt, success=analysis.is_success(e)[0], sim_wall_s=e.wall_time_s,
+        rows.append(dict(setting=label, grasp=s.team.grasp_model, time_step_ms=1000 * s.simulation.plant.time_step,
+                         success=analysis.is_success(e)[0], sim_wall_s=e.wall_time_s, ik_wait_s=result.ik_wait_s,
                          judge_s=judge_s, rtf=e.real_time_factor, robustness=e.stl_robustness_executed,
                          min_obstacle_m=e.min_obstacle_distance_m, min_self_m=e.min_self_distance_m,
                          grasp_stretch_mm=1000 * e.grasp_stretch_max_m, contacts=e.contacts["count"],
                          object_error_max_m=e.object_position_error_max_m))
         print(rows[-1], flush=True)
     table = pd.DataFrame(rows)
-    pd.set_option("display.width", 200)
+    pd.set_option("display.width", 250)
     print(table.to_string(index=False, float_format="{:.4g}".format))
-    if len(rows) >= 2:
-        ref, fast = rows[0], rows[-1]
-        print(f"RTF ratio {fast['rtf'] / ref['rtf']:.2f}; "
-              f"robustness diff {abs(fast['robustness'] - ref['robustness']):.4f}; "
-              f"min obstacle diff {1000 * abs(fast['min_obstacle_m'] - ref['min_obstacle_m']):.1f} mm; min self diff "
-              f"{1000 * abs(fast['min_self_m'] - ref['min_self_m']):.1f} mm; stretch diff "
-              f"{abs(fast['grasp_stretch_mm'] - ref['grasp_stretch_mm']):.2f} mm")
+    ref = rows[0]
+    for row in rows[1:]:
+        print(f"{row['setting']} vs {ref['setting']}: RTF ratio {row['rtf'] / ref['rtf']:.2f}; "
+              f"robustness diff {abs(row['robustness'] - ref['robustness']):.4f}; "
+              f"min obstacle diff {1000 * abs(row['min_obstacle_m'] - ref['min_obstacle_m']):.1f} mm; min self diff "
+              f"{1000 * abs(row['min_self_m'] - ref['min_self_m']):.1f} mm; stretch diff "
+              f"{abs(row['grasp_stretch_mm'] - ref['grasp_stretch_mm']):.2f} mm; same success "
+              f"{row['success'] == ref['success']}")
     return 0
 
 

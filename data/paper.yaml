@@ -43,7 +43,8 @@ team:
   formation_angle_deg: 0   # bearing of robot 0 in the object frame
   grasp_radius: 0.18       # grasp points on the top face, from the object centre (m)
   base: {radius: 0.3, height: 0.3, mass: 40.0}   # cylinder; the arm is mounted on top
-  grasp_model: bushing     # bushing (LinearBushingRollPitchYaw, the paper's) or weld (SAP)
+  grasp_model: implicit_bushing  # the bushing's gains as implicit SAP constraints; bushing (Drake's
+                                 # explicit LinearBushingRollPitchYaw, plant step <= 1.5 ms) or weld (SAP)
   bushing: {translational_stiffness: 1.0e5, translational_damping: 200.0,
             rotational_stiffness: 1.0e3, rotational_damping: 5.0}
 
@@ -71,5 +72,5 @@ controller: {}
 # The Drake simulation in Drake's own config types (field names as in Drake's MultibodyPlantConfig,
 # SimulatorConfig and VisualizationConfig; defaults in mmtrack/scenario.py).
 simulation:
-  plant: {time_step: 0.001, discrete_contact_approximation: sap}
+  plant: {time_step: 0.005, discrete_contact_approximation: sap}   # reference: bushing at 0.001
   visualization: {publish_period: 0.1}

@@ -37,6 +37,11 @@ from mmtrack.geometry import (
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
 
+# The default physics: the grasp bushing's gains as implicit SAP constraints at a 5 ms plant step.
+# The reference it was checked against (benchmarks/physics_speed.py): Drake's explicit bushing at 1 ms.
+DEFAULT_TIME_STEP = 5.0e-3  # s
+REFERENCE_PHYSICS = {"team.grasp_model": "bushing", "simulation.plant.time_step": 1.0e-3}
+
 class ScenarioError(ValueError):
     """Bad scenario input; `str()` is one line: `field: reason`."""
 
@@ -156,7 +161,7 @@ class TeamSpec:
     formation_angle_deg: float = 0.0
     grasp_radius: float = Field(default=0.18, ge=0)
     base: BaseSpec = field(default_factory=BaseSpec)
-    grasp_model: Literal["bushing", "weld"] = "bushing"
+    grasp_model: Literal["implicit_bushing", "bushing", "weld"] = "implicit_bushing"
     bushing: BushingSpec = field(default_factory=BushingSpec)
 
 
@@ -348,14 +353,15 @@ for _schema in (MultibodyPlantConfig, SimulatorConfig, VisualizationConfig):
 
 
 def _plant_defaults() -> MultibodyPlantConfig:
-    return MultibodyPlantConfig(time_step=1.0e-3, discrete_contact_approximation="sap")
+    return MultibodyPlantConfig(time_step=DEFAULT_TIME_STEP, discrete_contact_approximation="sap")
 
 
 def _check_plant(c: MultibodyPlantConfig) -> str | None:
     if not c.time_step > 0:
-        return "time_step: must be positive (the bushing or weld grasp needs a discrete plant)"
+        return "time_step: must be positive (the grasp needs a discrete plant)"
     if c.discrete_contact_approximation != "sap":
-        return "discrete_contact_approximation: must be 'sap' (the implicit PD actuators and the weld grasp need SAP)"
+        return ("discrete_contact_approximation: must be 'sap' (the implicit PD actuators and the implicit bushing "
+                "or weld grasp need SAP)")
     return None
 
 
@@ -495,6 +501,7 @@ def load_scenario(path: str | Path) -> Scenario:
 # explicitly); the weld (a SAP constraint, implicit) holding still at 10 ms.
 BUSHING_MAX_STEP = 1.5e-3  # s
 WELD_MAX_STEP = 1.0e-2  # s
+IMPLICIT_BUSHING_MAX_STEP = 1.0e-2  # s
 
 
 def max_time_step(team: TeamSpec) -> float:
@@ -502,6 +509,8 @@ def max_time_step(team: TeamSpec) -> float:
     BUSHING_MAX_STEP scaled as explicit springs (1 / sqrt(k)) and dampers (1 / c) from the defaults."""
     if team.grasp_model == "weld":
         return WELD_MAX_STEP
+    if team.grasp_model == "implicit_bushing":
+        return IMPLICIT_BUSHING_MAX_STEP
     b, d = team.bushing, BushingSpec()
     scale = [math.sqrt(d.translational_stiffness / b.translational_stiffness),
              math.sqrt(d.rotational_stiffness / b.rotational_stiffness)]

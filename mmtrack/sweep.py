@@ -196,7 +196,7 @@ def _cell_scenario(base: dict, params: dict[str, Any], where: str, entry: Callab
     grid entry `entry(path, is_value)` with the scenario's reason; any other names `where`."""
     data = copy.deepcopy(base)
     for path, value in params.items():
-        _set(data, path, value, where if entry is None else entry(path, False))
+        set_path(data, path, value, where if entry is None else entry(path, False))
     try:
         scenario_from_dict(data)
     except ScenarioError as e:
@@ -215,8 +215,10 @@ def _check_path(path: Any, where: str) -> None:
         raise ScenarioError(where, "not a scenario path (keys joined by dots, [i] for list entries: team.n_robots)")
 
 
-def _set(data: dict, path: str, value: Any, where: str) -> None:
-    """Set the key at dotted `path` in the YAML mapping, creating missing mappings."""
+def set_path(data: dict, path: str, value: Any, where: str = "") -> None:
+    """Set the key at dotted `path` (`team.n_robots`, `obstacles[0].height`) in the scenario's YAML
+    mapping, creating missing mappings; a ScenarioError at `where` (default `path`) if it cannot."""
+    where = where or path
     segments = [(m.group(1), m.group(2)) for m in _SEGMENT.finditer(path)]
     node, here = data, ""
     for depth, (key, index) in enumerate(segments):

@@ -14,12 +14,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.geometry import (
     Box,
+    Capsule,
     CollisionFilterDeclaration,
     Convex,
     Cylinder,
     GeometrySet,
     InMemoryMesh,
+    Mesh,
     SceneGraph,
+    Sphere,
 )
 from pydrake.common import MemoryFile
 from pydrake.math import RigidTransform, RotationMatrix
@@ -46,7 +49,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack import formation
 from mmtrack.control import gains
 from mmtrack.panda import ARM_JOINTS, Q_READY, Collision, Visual, add_panda
-from mmtrack.scenario import Obstacle, Scenario, ScenarioError
+from mmtrack.scenario import BushingSpec, Obstacle, Scenario, ScenarioError
 
 # The TCP orientation in the arm's base frame at Q_READY: x forward, z down (checked in tests).
 R_BE_READY = RotationMatrix(np.diag([1.0, -1.0, -1.0]))
@@ -83,6 +86,7 @@ class Team:
     X_OG: list[RigidTransform]  # grasp frames on the object
     obstacle_geometries: list = field(default_factory=list)
     roles: dict | None = field(default=None, repr=False)  # `geometry_roles`, built on first use
+    pair_index: PairIndex | None = field(default=None, repr=False)  # `pair_index`, built on first use
 
     @property
     def n(self) -> int:
@@ -176,6 +180,46 @@ def _register_base_geometry(plant: MultibodyPlant, scenario: Scenario, base, vis
         plant.RegisterVisualGeometry(base, X_BG, shape, "base_visual", [0.3, 0.3, 0.32, 1.0])
 
 
+@dataclass(frozen=True)
+class BushingLeg:
+    """One compliant SAP distance constraint of `bushing_legs`: from P (hand frame E, m) to Q (grasp
+    frame G, m), free length (m), stiffness (N/m), damping (N*s/m)."""
+
+    p_EP: np.ndarray
+    p_GQ: np.ndarray
+    length: float
+    stiffness: float
+    damping: float
+
+
+LEG_LENGTH = 0.05  # m
+LEG_OFFSETS = (0.05, 0.2)  # m: the two rings of legs (any two distinct values solve for the gains)
+
+
+def bushing_legs(b: BushingSpec) -> list[BushingLeg]:
+    """The bushing's gains as 12 compliant distance constraints, which SAP treats implicitly (the
+    explicit `LinearBushingRollPitchYaw` bounds the plant step by its spring and damper rates).
+    For each axis pair (j, m) of (x, y), (y, z), (z, x): two legs along e_j at +-a e_m, in two rings
+    a_1, a_2. To first order in the deflection each pair gives translation along e_j and rotation
+    about e_m x e_j, with no coupling by symmetry: stiffness diag(2 (k_1 + k_2) I, 2 (k_1 a_1^2 +
+    k_2 a_2^2) I) (translation, rotation), the same for damping; the bushing's four gains fix
+    (k_1, k_2) and (c_1, c_2)."""
+    (a1, a2), L = LEG_OFFSETS, LEG_LENGTH
+    A = np.array([[2.0, 2.0], [2 * a1**2, 2 * a2**2]])
+    k = np.linalg.solve(A, [b.translational_stiffness, b.rotational_stiffness])
+    c = np.linalg.solve(A, [b.translational_damping, b.rotational_damping])
+    if np.any(k <= 0) or np.any(c < 0):
+        raise ValueError(f"team.bushing: the gains {b} cannot be met by legs at {LEG_OFFSETS} m")
+    legs, I3 = [], np.eye(3)
+    for j in range(3):
+        u, e_m = I3[j], I3[(j + 1) % 3]
+        for ring, a in enumerate(LEG_OFFSETS):
+            for sign in (1.0, -1.0):
+                d = sign * a * e_m
+                legs.append(BushingLeg(d - 0.5 * L * u, d + 0.5 * L * u, L, float(k[ring]), float(c[ring])))
+    return legs
+
+
 def add_team(
     builder: DiagramBuilder,
     scenario: Scenario,
@@ -259,6 +303,11 @@ def _build(builder: DiagramBuilder, scenario: Scenario, collision: Collision, vi
     if physical and scenario.team.grasp_model == "weld":
         for i, hand in enumerate(hands):
             plant.AddWeldConstraint(hand, RigidTransform(), obj, X_OG[i])
+    elif physical and scenario.team.grasp_model == "implicit_bushing":
+        for i, hand in enumerate(hands):
+            for leg in bushing_legs(scenario.team.bushing):
+                plant.AddDistanceConstraint(hand, leg.p_EP, obj, X_OG[i] @ leg.p_GQ, leg.length, leg.stiffness,
+                                            leg.damping)
     else:
         grasps = [plant.AddFrame(FixedOffsetFrame(f"grasp{i}", obj.body_frame(), X_OG[i])) for i in range(len(X_OG))]
         if physical:
@@ -425,23 +474,84 @@ def forbidden_pair(a: GeometryRole, b: GeometryRole) -> str | None:
     return "self" if a.model != b.model else None
 
 
+def bounding_sphere(shape) -> tuple[np.ndarray, float]:
+    """A sphere (centre in the geometry's frame, radius; m) holding the shape (its convex hull for
+    meshes); an infinite radius for shapes without a bound here (they are always queried)."""
+    if isinstance(shape, Box):
+        return np.zeros(3), 0.5 * float(np.linalg.norm(shape.size()))
+    if isinstance(shape, Cylinder):
+        return np.zeros(3), math.hypot(shape.radius(), 0.5 * shape.length())
+    if isinstance(shape, Sphere):
+        return np.zeros(3), shape.radius()
+    if isinstance(shape, Capsule):
+        return np.zeros(3), shape.radius() + 0.5 * shape.length()
+    if isinstance(shape, (Convex, Mesh)):
+        hull = shape.GetConvexHull()
+        v = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+        c = 0.5 * (v.min(axis=0) + v.max(axis=0))
+        return c, float(np.linalg.norm(v - c, axis=1).max())
+    return np.zeros(3), math.inf
+
+
+@dataclass
+class PairIndex:
+    """The pairs `nearest_pairs` judges, with a bounding sphere per geometry: geometry ids, sphere
+    centres (n, 3; geometry frames) and radii (n,), and the unfiltered forbidden pairs as index
+    arrays `a`, `b` with `kind` 0 (robot or object vs obstacle) or 1 (self)."""
+
+    ids: list
+    centres: np.ndarray
+    radii: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    kind: np.ndarray
+
+
+def pair_index(team: Team) -> PairIndex:
+    """The team's `PairIndex` (built once per team)."""
+    if team.pair_index is None:
+        inspector, roles = team.scene_graph.model_inspector(), geometry_roles(team)
+        ids = sorted(roles, key=lambda g: g.get_value())
+        spheres = [bounding_sphere(inspector.GetShape(g)) for g in ids]
+        a, b, kind = [], [], []
+        for i, j in zip(*np.triu_indices(len(ids), 1)):
+            k = forbidden_pair(roles[ids[i]], roles[ids[j]])
+            if k is not None and not inspector.CollisionFiltered(ids[i], ids[j]):
+                a.append(i)
+                b.append(j)
+                kind.append(0 if k == "obstacle" else 1)
+        team.pair_index = PairIndex(ids, np.array([c for c, _ in spheres]), np.array([r for _, r in spheres]),
+                                    np.array(a, int), np.array(b, int), np.array(kind, int))
+    return team.pair_index
+
+
 def nearest_pairs(team: Team, context, max_distance: float = np.inf) -> tuple[PairDistance, PairDistance]:
     """The nearest (robot or object geometry, obstacle) pair and the nearest forbidden self pair
     (`forbidden_pair`) at the plant `context`.
 
     Uses the plant's own collision geometry (the full meshes' convex hulls in a
-    `collision='mesh'` team). Pairs farther than `max_distance` (m) are not computed: with none
-    nearer, the answer is `max_distance` with empty names. The floor is ignored.
+    `collision='mesh'` team). Pairs farther than `max_distance` (m) do not count: with none
+    nearer, the answer is `max_distance` with empty names. The floor is ignored. Exact, but only
+    the pairs that can be nearest are computed: by increasing lower bound (the distance of their
+    geometries' bounding spheres) until the bound passes the nearest distance found.
     """
     query = team.plant.get_geometry_query_input_port().Eval(context)
-    roles = geometry_roles(team)
-    best = {"obstacle": (max_distance, "", ""), "self": (max_distance, "", "")}
-    for p in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
-        ra, rb = roles[p.id_A], roles[p.id_B]
-        kind = forbidden_pair(ra, rb)
-        if kind is not None and p.distance < best[kind][0]:
-            best[kind] = (p.distance, ra.label, rb.label)
-    return PairDistance(*best["obstacle"]), PairDistance(*best["self"])
+    roles, ix = geometry_roles(team), pair_index(team)
+    X = np.array([query.GetPoseInWorld(g).GetAsMatrix34() for g in ix.ids])  # (n, 3, 4): X_WG
+    centres = np.einsum("nij,nj->ni", X[:, :, :3], ix.centres) + X[:, :, 3]
+    lower = np.linalg.norm(centres[ix.a] - centres[ix.b], axis=1) - ix.radii[ix.a] - ix.radii[ix.b]
+    found = []
+    for kind in (0, 1):
+        best = (max_distance, "", "")
+        rows = np.flatnonzero((ix.kind == kind) & (lower < max_distance))
+        for r in rows[np.argsort(lower[rows], kind="stable")]:
+            if lower[r] >= best[0]:
+                break
+            p = query.ComputeSignedDistancePairClosestPoints(ix.ids[ix.a[r]], ix.ids[ix.b[r]])
+            if p.distance < best[0]:
+                best = (p.distance, roles[p.id_A].label, roles[p.id_B].label)
+        found.append(PairDistance(*best))
+    return found[0], found[1]
 
 
 def base_distances(team: Team, q: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ import pytest
 from mmtrack.cli import main
 from mmtrack.closed_loop import IKPipeline, simulate_closed_loop
 from mmtrack.plan import plan_offline
+from mmtrack.scenario import DEFAULT_TIME_STEP
 from mmtrack.team import initial_configuration
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -45,7 +46,7 @@ def test_run_quick_in_full(tmp_path):
     for key in ("replans", "max_base_grasp_distance_m", "min_base_object_distance_m"):
         assert summary[key] == plan_summary[key], key
     assert summary["ik_solves"] == 199
-    assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20000
+    assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20.0 / DEFAULT_TIME_STEP
     assert set(summary["actuation"]) == {"base_xy", "base_yaw", "arm_joints_1_4", "arm_joints_5_7"}
     assert summary["actuation"]["arm_joints_5_7"]["effort_limit"] == [12.0]
     (crossing,) = summary["passages"]

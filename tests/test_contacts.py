@@ -10,7 +10,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack.analysis import is_success
 from mmtrack.contacts import ContactMonitor
 from mmtrack.hold import add_held_reference
-from mmtrack.scenario import BoxShape, Obstacle
+from mmtrack.scenario import DEFAULT_TIME_STEP, BoxShape, Obstacle
 from mmtrack.station import make_station
 from mmtrack.team import initial_configuration, nearest_pairs
 
@@ -48,7 +48,7 @@ def test_a_contact_between_samples_is_caught(bump_run):
     record, sampled = bump_run
     assert sampled.min() > 0  # the 10 Hz distance series misses it
     c = record.summary()
-    assert c["count"] > 0 and c["steps_checked"] >= 600
+    assert c["count"] > 0 and c["steps_checked"] >= 0.6 / DEFAULT_TIME_STEP  # every plant step
     assert 0.22 < c["first_time_s"] < 0.3
     assert c["deepest_pair"] == "obstacle_bump | robot0::base"
     assert 0 < c["deepest_penetration_m"] < 0.01

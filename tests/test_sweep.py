@@ -111,7 +111,7 @@ def test_timed_out_cell_is_killed_and_recorded(tmp_path):
     ({"product": {"ik.max_iterations": [10, "ten"]}},
      "grid.product.ik.max_iterations[1]: Input should be a valid integer, unable to parse string as an integer"),
     ({"product": {"simulation.plant.time_step": [0.0012, -1]}},
-     "grid.product.simulation.plant.time_step[1]: must be positive (the bushing or weld grasp needs a discrete plant)"),
+     "grid.product.simulation.plant.time_step[1]: must be positive (the grasp needs a discrete plant)"),
     ({"product": {"simulation.plant.time_stepp": [0.0012]}},
      "grid.product.simulation.plant.time_stepp: unknown key (a MultibodyPlantConfig has time_step,"),
     ({"product": {"object.size": [[0.2, 0.2, 0.1]]}},

@@ -1,12 +1,23 @@
 """The team plant: builds for N = 2, 3, 4; consistent initial configuration; holds the object still."""
+import copy
 import dataclasses
 
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
+from mmtrack.scenario import BushingSpec
 from mmtrack.simulation import simulate_hold
-from mmtrack.team import X_WO_start, add_team, initial_configuration
+from mmtrack.station import make_station
+from mmtrack.team import (
+    X_WO_start,
+    add_team,
+    bushing_legs,
+    forbidden_pair,
+    geometry_roles,
+    initial_configuration,
+    nearest_pairs,
+)
 
 
 def with_n(s, n):
@@ -42,10 +53,77 @@ def test_hold_still_two_seconds(quick, n):
 
 
 @pytest.mark.slow
-def test_weld_grasp_alternative_holds(quick):
-    s = dataclasses.replace(quick, team=dataclasses.replace(quick.team, grasp_model="weld"))
+@pytest.mark.parametrize("grasp_model", ["weld", "bushing"])
+def test_other_grasp_models_hold(quick, grasp_model):
+    s = dataclasses.replace(quick, team=dataclasses.replace(quick.team, grasp_model=grasp_model))
+    if grasp_model == "bushing":  # Drake's explicit bushing needs the 1 ms reference step
+        plant = copy.deepcopy(quick.simulation.plant)
+        plant.time_step = 1e-3
+        s = dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, plant=plant))
     result = simulate_hold(s, 1.0)
     assert result.finite and result.object_drift_max_m < 1e-3
+
+
+def _leg_wrench(legs, dx: np.ndarray, dw: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Wrench [torque; force] on G about its origin from the legs when G is displaced by dx and
+    rotated by the small angle dw from E, moving at v, w (first order, the legs' own law)."""
+    total = np.zeros(6)
+    for leg in legs:
+        q = leg.p_GQ + np.cross(dw, leg.p_GQ) + dx  # Q in E
+        d = q - leg.p_EP
+        u = d / np.linalg.norm(d)
+        rate = u @ (v + np.cross(w, leg.p_GQ))
+        f = -(leg.stiffness * (np.linalg.norm(d) - leg.length) + leg.damping * rate) * u
+        total += np.concatenate([np.cross(leg.p_GQ, f), f])
+    return total
+
+
+def test_implicit_bushing_legs_have_the_bushings_gains():
+    """The 12 distance constraints act, to first order, as the bushing: K_t, K_r, C_t, C_r on
+    every axis and no coupling between translation and rotation."""
+    b = BushingSpec(translational_stiffness=1e5, translational_damping=200, rotational_stiffness=1e3,
+                    rotational_damping=5)
+    legs = bushing_legs(b)
+    assert len(legs) == 12 and all(leg.stiffness > 0 and leg.damping >= 0 for leg in legs)
+    h, zero = 1e-7, np.zeros(3)
+    for j in range(3):
+        e = np.eye(3)[j]
+        K_t = -_leg_wrench(legs, h * e, zero, zero, zero) / h
+        K_r = -_leg_wrench(legs, zero, h * e, zero, zero) / h
+        C_t = -_leg_wrench(legs, zero, zero, e, zero)
+        C_r = -_leg_wrench(legs, zero, zero, zero, e)
+        np.testing.assert_allclose(K_t, np.concatenate([zero, 1e5 * e]), atol=1e-2 * 1e5 * 1e-3)
+        np.testing.assert_allclose(K_r, np.concatenate([1e3 * e, zero]), atol=1e3 * 1e-4)
+        np.testing.assert_allclose(C_t, np.concatenate([zero, 200 * e]), atol=1e-9)
+        np.testing.assert_allclose(C_r, np.concatenate([5 * e, zero]), atol=1e-9)
+
+
+def test_nearest_pairs_equal_the_full_distance_query(paper):
+    """The pruned search finds the same nearest pairs as Drake's query of all pairs, on perturbed
+    configurations of the team moved around the paper's world (near and into obstacles)."""
+    station = make_station(paper, initial_configuration(paper))
+    team = station.team
+    pc = station.GetMutableSubsystemContext(team.plant, station.CreateDefaultContext())
+    roles = geometry_roles(team)
+    q0 = team.plant.GetPositions(pc).copy()
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        q = q0.copy()
+        q[team.q_indices] += rng.normal(0.0, 0.4, 10 * team.n)
+        shift = rng.uniform(-4.0, 4.0, 2)
+        for r in team.robots:
+            q[r.q_indices[:2]] += shift
+        team.plant.SetPositions(pc, q)
+        for horizon in (1.0, np.inf):
+            best = {"obstacle": (horizon, set()), "self": (horizon, set())}
+            query = team.plant.get_geometry_query_input_port().Eval(pc)
+            for p in query.ComputeSignedDistancePairwiseClosestPoints(horizon):
+                kind = forbidden_pair(roles[p.id_A], roles[p.id_B])
+                if kind is not None and p.distance < best[kind][0]:
+                    best[kind] = (p.distance, {roles[p.id_A].label, roles[p.id_B].label})
+            for (d, names), got in zip((best["obstacle"], best["self"]), nearest_pairs(team, pc, horizon)):
+                assert got.distance == d
+                assert ({got.name_a, got.name_b} - {""}) == names
 
 
 def test_object_weight_feedforward_removes_sag(quick):
