@@ -72,5 +72,5 @@ controller: {}
 # The Drake simulation in Drake's own config types (field names as in Drake's MultibodyPlantConfig,
 # SimulatorConfig and VisualizationConfig; defaults in mmtrack/scenario.py).
 simulation:
-  plant: {time_step: 0.005, discrete_contact_approximation: sap}   # reference: bushing at 0.001
+  plant: {time_step: 0.01, discrete_contact_approximation: sap}   # reference: bushing at 0.001
   visualization: {publish_period: 0.1}

@@ -26,7 +26,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain, PassThrough
 
 from mmtrack.scenario import ControllerParams
 
@@ -114,7 +116,7 @@ class SaturatedLaw:
         return np.clip(self.law(plant, context, q_des), -self.limit, self.limit)
 
 
-class PdGravityController(LeafSystem):
+class PdGravityController(Diagram):
     """eq_passage:control for the whole team.
 
     Input `state`: the plant's full state [q; v]. Input `q_des`: the robots' desired
@@ -122,9 +124,12 @@ class PdGravityController(LeafSystem):
     vector. With `pd_implementation: implicit` the K_p, K_v terms are the plant's own
     joint-actuator PD controllers (a physical `add_team` sets their gains): `actuation` then
     carries only g(q), and one output `desired_state_i` per robot gives [q_des_i; 0] in that
-    model's actuator order. `mmtrack.station` wires either form.
+    model's actuator order; all of it runs in Drake's C++ systems (`InverseDynamics` in gravity
+    compensation mode, `MatrixGain`s), since it is evaluated at every plant step. `explicit` and
+    the feed-forward run in Python (`_PdGravityLeaf`). `mmtrack.station` wires either form.
     With `object_weight_feedforward`, each hand also pushes up with 1/N of the object's
     weight (tau += J_i^T f_i), which removes the static sag the paper's law leaves.
+    `torques` evaluates the whole law (for the judge's commanded torques).
     """
 
     def __init__(self, team: Team, params: ControllerParams):
@@ -138,22 +143,36 @@ class PdGravityController(LeafSystem):
         self.kp, self.kv = gains(params, team.n)
         self.implicit = params.pd_implementation == "implicit"
         self._feedforward = params.object_weight_feedforward
-        nx = team.plant.num_multibody_states()
-        self.state_port = self.DeclareVectorInputPort("state", BasicVector(nx))
-        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(self._q_idx)))
-        self.actuation_port = self.DeclareVectorOutputPort(
-            "actuation", BasicVector(team.plant.num_actuators()), self._calc
-        )
-        self.desired_state_ports = []
+        plant, builder = team.plant, DiagramBuilder()
+        q_des = builder.AddSystem(PassThrough(len(self._q_idx)))
+        builder.ExportInput(q_des.get_input_port(), "q_des")
+        if self.implicit and not self._feedforward:
+            g = builder.AddSystem(InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+            select = np.zeros((plant.num_actuators(), plant.num_velocities()))
+            select[self._u_idx, self._v_idx] = 1.0
+            to_actuators = builder.AddSystem(MatrixGain(select))
+            builder.Connect(g.get_output_port_generalized_force(), to_actuators.get_input_port())
+            builder.ExportInput(g.get_input_port_estimated_state(), "state")
+            builder.ExportOutput(to_actuators.get_output_port(), "actuation")
+        else:
+            leaf = builder.AddSystem(_PdGravityLeaf(self))
+            builder.Connect(q_des.get_output_port(), leaf.q_des_port)
+            builder.ExportInput(leaf.state_port, "state")
+            builder.ExportOutput(leaf.actuation_port, "actuation")
         if self.implicit:
             for r in team.robots:
                 order = np.argsort(r.actuator_indices)  # paper order -> the model's actuator order
-                self.desired_state_ports.append(self.DeclareVectorOutputPort(
-                    f"desired_state_{r.index}", BasicVector(20),
-                    lambda context, output, i=r.index, order=order: output.SetFromVector(
-                        np.concatenate([self.q_des_port.Eval(context)[10 * i : 10 * i + 10][order], np.zeros(10)])
-                    ),
-                ))
+                D = np.zeros((20, len(self._q_idx)))
+                D[np.arange(10), 10 * r.index + order] = 1.0
+                desired = builder.AddSystem(MatrixGain(D))
+                builder.Connect(q_des.get_output_port(), desired.get_input_port())
+                builder.ExportOutput(desired.get_output_port(), f"desired_state_{r.index}")
+        builder.BuildInto(self)
+        self.state_port = self.GetInputPort("state")
+        self.q_des_port = self.GetInputPort("q_des")
+        self.actuation_port = self.GetOutputPort("actuation")
+        self.desired_state_ports = [self.GetOutputPort(f"desired_state_{r.index}") for r in team.robots
+                                    ] if self.implicit else []
 
     def torques(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
         """tau (10 N,) of eq_passage:control at plant state x, paper order (the whole law)."""
@@ -162,6 +181,17 @@ class PdGravityController(LeafSystem):
         if self._feedforward:
             tau += self._object_weight_torques()[self._v_idx]
         return tau
+
+    def gravity_actuation(self, x: np.ndarray) -> np.ndarray:
+        """The actuation vector the implicit form outputs at plant state x: g(q) (and the
+        feed-forward), by actuator index."""
+        self._plant.SetPositionsAndVelocities(self._context, x)
+        tau = gravity_torques(self._plant, self._context, self._v_idx)
+        if self._feedforward:
+            tau += self._object_weight_torques()[self._v_idx]
+        u = np.zeros(self._plant.num_actuators())
+        u[self._u_idx] = tau
+        return u
 
     def _object_weight_torques(self) -> np.ndarray:
         plant, team = self._plant, self._team
@@ -175,15 +205,26 @@ class PdGravityController(LeafSystem):
             tau += J.T @ f_W
         return tau
 
+
+class _PdGravityLeaf(LeafSystem):
+    """The Python form of `PdGravityController`'s actuation: the whole law (explicit) or g(q) plus
+    the object-weight feed-forward (implicit)."""
+
+    def __init__(self, law: PdGravityController):
+        super().__init__()
+        plant = law._plant
+        self._law = law
+        self.state_port = self.DeclareVectorInputPort("state", BasicVector(plant.num_multibody_states()))
+        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(law._q_idx)))
+        self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(plant.num_actuators()),
+                                                           self._calc)
+
     def _calc(self, context, output) -> None:
         x = self.state_port.Eval(context)
-        if self.implicit:
-            self._plant.SetPositionsAndVelocities(self._context, x)
-            tau = gravity_torques(self._plant, self._context, self._v_idx)
-            if self._feedforward:
-                tau += self._object_weight_torques()[self._v_idx]
-        else:
-            tau = self.torques(x, self.q_des_port.Eval(context))
-        u = np.zeros(self._plant.num_actuators())
-        u[self._u_idx] = tau
+        law = self._law
+        if law.implicit:
+            output.SetFromVector(law.gravity_actuation(x))
+            return
+        u = np.zeros(law._plant.num_actuators())
+        u[law._u_idx] = law.torques(x, self.q_des_port.Eval(context))
         output.SetFromVector(u)

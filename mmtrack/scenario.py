@@ -37,9 +37,9 @@ from mmtrack.geometry import (
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
 
-# The default physics: the grasp bushing's gains as implicit SAP constraints at a 5 ms plant step.
+# The default physics: the grasp bushing's gains as implicit SAP constraints at a 10 ms plant step.
 # The reference it was checked against (benchmarks/physics_speed.py): Drake's explicit bushing at 1 ms.
-DEFAULT_TIME_STEP = 5.0e-3  # s
+DEFAULT_TIME_STEP = 1.0e-2  # s
 REFERENCE_PHYSICS = {"team.grasp_model": "bushing", "simulation.plant.time_step": 1.0e-3}
 
 class ScenarioError(ValueError):
@@ -498,10 +498,12 @@ def load_scenario(path: str | Path) -> Scenario:
 # The largest plant steps measured stable: the bushing grasp at its default 1e5 N/m, 200 N*s/m and
 # 1e3 N*m/rad in the quick.yaml closed loop at 1.5 ms (the same outcomes as at 1 ms to 0.3 mm; 2 ms
 # diverges in motion although holding still survives it: the plant integrates force elements
-# explicitly); the weld (a SAP constraint, implicit) holding still at 10 ms.
+# explicitly); the weld (a SAP constraint, implicit) holding still at 10 ms; the implicit bushing
+# (SAP distance constraints) in the quick.yaml closed loop at 20 ms (stable, but the grasp stretch
+# doubles to 2.4 mm against 1.4 mm at 1-10 ms: the default step is half of it).
 BUSHING_MAX_STEP = 1.5e-3  # s
 WELD_MAX_STEP = 1.0e-2  # s
-IMPLICIT_BUSHING_MAX_STEP = 1.0e-2  # s
+IMPLICIT_BUSHING_MAX_STEP = 2.0e-2  # s
 
 
 def max_time_step(team: TeamSpec) -> float:

@@ -511,7 +511,7 @@ def pair_index(team: Team) -> PairIndex:
     """The team's `PairIndex` (built once per team)."""
     if team.pair_index is None:
         inspector, roles = team.scene_graph.model_inspector(), geometry_roles(team)
-        ids = sorted(roles, key=lambda g: g.get_value())
+        ids = sorted((g for g in roles if inspector.GetProximityProperties(g) is not None), key=lambda g: g.get_value())
         spheres = [bounding_sphere(inspector.GetShape(g)) for g in ids]
         a, b, kind = [], [], []
         for i, j in zip(*np.triu_indices(len(ids), 1)):

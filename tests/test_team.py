@@ -101,7 +101,7 @@ def test_implicit_bushing_legs_have_the_bushings_gains():
 def test_nearest_pairs_equal_the_full_distance_query(paper):
     """The pruned search finds the same nearest pairs as Drake's query of all pairs, on perturbed
     configurations of the team moved around the paper's world (near and into obstacles)."""
-    station = make_station(paper, initial_configuration(paper))
+    station = make_station(paper, initial_configuration(paper), visual="coarse")  # visuals: no proximity role
     team = station.team
     pc = station.GetMutableSubsystemContext(team.plant, station.CreateDefaultContext())
     roles = geometry_roles(team)
@@ -131,3 +131,28 @@ def test_object_weight_feedforward_removes_sag(quick):
     controller = dataclasses.replace(quick.controller, object_weight_feedforward=True)
     ff = simulate_hold(dataclasses.replace(quick, controller=controller), 0.5)
     assert ff.object_drift_final_m < 0.3 * plain.object_drift_final_m
+
+
+def test_station_controller_outputs_the_laws_gravity_term_and_targets(quick):
+    """The implicit form's C++ blocks give g(q) by actuator (as the Python law computes it) and
+    [q_des_i; 0] in each model's actuator order."""
+    station = make_station(quick, initial_configuration(quick))
+    ctx = station.CreateDefaultContext()
+    controller, plant = station.controller, station.plant
+    cc, pc = station.GetSubsystemContext(controller, ctx), station.GetMutableSubsystemContext(plant, ctx)
+    x0 = plant.GetPositionsAndVelocities(pc)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        x = x0 + rng.normal(0.0, 0.3, x0.shape)
+        plant.SetPositionsAndVelocities(pc, x)
+        u = controller.actuation_port.Eval(cc)
+        np.testing.assert_allclose(u, controller.gravity_actuation(x), rtol=0, atol=1e-9)
+        assert np.abs(u).max() > 1.0
+    q_des = np.arange(10.0 * quick.team.n_robots)
+    station.GetInputPort("q_des").FixValue(ctx, q_des)
+    for r, port in zip(station.team.robots, controller.desired_state_ports):
+        desired = port.Eval(cc)
+        u = np.zeros(plant.num_actuators())
+        u[r.actuator_indices] = q_des[10 * r.index: 10 * r.index + 10]  # paper order -> actuator index
+        np.testing.assert_array_equal(desired[:10], u[np.sort(r.actuator_indices)])
+        np.testing.assert_array_equal(desired[10:], 0.0)
