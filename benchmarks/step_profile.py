@@ -29,10 +29,10 @@ from mmtrack.team import initial_configuration
 
 SETTINGS = {"default": {}, "reference": REFERENCE_PHYSICS}
 HOLDS = {
-    "implicit bushing, 5 ms": {},
-    "implicit bushing, 1 ms": {"simulation.plant.time_step": 1e-3},
-    "explicit bushing, 1 ms": REFERENCE_PHYSICS,
-    "weld, 5 ms": {"team.grasp_model": "weld"},
+    "the scenario's (default: implicit bushing, 10 ms)": {},
+    "implicit bushing, 1 ms": {"team.grasp_model": "implicit_bushing", "simulation.plant.time_step": 1e-3},
+    "explicit bushing, 1 ms (reference)": REFERENCE_PHYSICS,
+    "weld, 10 ms": {"team.grasp_model": "weld", "simulation.plant.time_step": 1e-2},
 }
 
 
@@ -58,7 +58,7 @@ def profile_closed_loop(scenario, samples, q0, until: float) -> dict:
     result = simulate_closed_loop(scenario, samples, until=until, q0=q0)
     profiler.disable()
     stats = pstats.Stats(profiler)
-    advance = next(v for k, v in stats.stats.items() if k[2].endswith("AdvanceTo"))
+    advance = next(v for k, v in stats.stats.items() if "AdvanceTo" in k[2])  # "<built-in method ...AdvanceTo>"
     controller, monitor = _cum(stats, "mmtrack/control.py"), _cum(stats, "mmtrack/contacts.py")
     T, wall = float(result.t[-1]), result.wall_time_s
     rest = wall - advance[2] - controller - monitor - result.ik_wait_s
