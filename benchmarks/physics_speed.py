@@ -22,8 +22,7 @@ import yaml
 from mmtrack import analysis
 from mmtrack.closed_loop import simulate_closed_loop
 from mmtrack.plan import plan_offline
-from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict
-from mmtrack.sweep import set_path
+from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict, set_path
 from mmtrack.team import initial_configuration
 
 SETTINGS = ["reference:" + ",".join(f"{k}={v}" for k, v in REFERENCE_PHYSICS.items()), "default:"]

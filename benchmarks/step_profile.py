@@ -22,9 +22,8 @@ import pandas as pd
 
 from mmtrack.closed_loop import simulate_closed_loop
 from mmtrack.plan import plan_offline
-from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict
+from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict, set_path
 from mmtrack.simulation import simulate_hold
-from mmtrack.sweep import set_path
 from mmtrack.team import initial_configuration
 
 SETTINGS = {"default": {}, "reference": REFERENCE_PHYSICS}

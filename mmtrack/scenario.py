@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import copyreg
 import math
+import re
 from dataclasses import field
 from functools import cached_property
 from pathlib import Path
@@ -488,6 +489,40 @@ def read_yaml(path: str | Path, what: str = "scenario") -> Any:
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
         raise ScenarioError("(yaml)", f"malformed YAML at {where} of {path}: {problem}") from None
+
+
+_SEGMENT = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+)\]")
+
+
+def _value_kind(value: Any) -> str:
+    return "nothing" if value is None else f"{type(value).__name__} {value!r}"[:60]
+
+
+def set_path(data: dict, path: str, value: Any, where: str = "") -> None:
+    """Set the key at dotted `path` (`team.n_robots`, `obstacles[0].height`) in the scenario's YAML
+    mapping, creating missing mappings; a ScenarioError at `where` (default `path`) if it cannot."""
+    where = where or path
+    segments = [(m.group(1), m.group(2)) for m in _SEGMENT.finditer(path)]
+    node, here = data, ""
+    for depth, (key, index) in enumerate(segments):
+        last = depth == len(segments) - 1
+        if key is not None:
+            if not isinstance(node, dict):
+                raise ScenarioError(where, f"{here} is not a mapping (it holds {_value_kind(node)})")
+            here = f"{here}.{key}" if here else key
+            if last:
+                node[key] = value
+            elif node.get(key) is None:
+                node[key] = {}
+            node = node[key]
+        else:
+            i = int(index)
+            if not isinstance(node, list) or i >= len(node):
+                raise ScenarioError(where, f"{here} has no entry [{i}]")
+            here = f"{here}[{i}]"
+            if last:
+                node[i] = value
+            node = node[i]
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -72,7 +72,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 import yaml
 
-from mmtrack.scenario import ScenarioError, read_yaml, scenario_from_dict
+from mmtrack.scenario import ScenarioError, read_yaml, scenario_from_dict, set_path
 
 DEFAULT_TIMEOUT_S = 3600.0
 OUTPUT_TAIL_LINES = 20
@@ -81,7 +81,6 @@ FINISHED = STATUSES[:2]  # cells with a summary.json: a rerun skips them
 GRID_KEYS = ("run", "timeout_s", "product", "cells")
 ROW_KEYS = ("status", "exit_code", "error", "cell_time_s", "run_dir")  # after the cell's name and parameters
 _PATH = re.compile(r"[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*")
-_SEGMENT = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+)\]")
 
 
 @dataclass(frozen=True)
@@ -213,33 +212,6 @@ def _cell_scenario(base: dict, params: dict[str, Any], where: str, entry: Callab
 def _check_path(path: Any, where: str) -> None:
     if not isinstance(path, str) or not _PATH.fullmatch(path):
         raise ScenarioError(where, "not a scenario path (keys joined by dots, [i] for list entries: team.n_robots)")
-
-
-def set_path(data: dict, path: str, value: Any, where: str = "") -> None:
-    """Set the key at dotted `path` (`team.n_robots`, `obstacles[0].height`) in the scenario's YAML
-    mapping, creating missing mappings; a ScenarioError at `where` (default `path`) if it cannot."""
-    where = where or path
-    segments = [(m.group(1), m.group(2)) for m in _SEGMENT.finditer(path)]
-    node, here = data, ""
-    for depth, (key, index) in enumerate(segments):
-        last = depth == len(segments) - 1
-        if key is not None:
-            if not isinstance(node, dict):
-                raise ScenarioError(where, f"{here} is not a mapping (it holds {_kind(node)})")
-            here = f"{here}.{key}" if here else key
-            if last:
-                node[key] = value
-            elif node.get(key) is None:
-                node[key] = {}
-            node = node[key]
-        else:
-            i = int(index)
-            if not isinstance(node, list) or i >= len(node):
-                raise ScenarioError(where, f"{here} has no entry [{i}]")
-            here = f"{here}[{i}]"
-            if last:
-                node[i] = value
-            node = node[i]
 
 
 def _plain(value: Any, where: str) -> Any:

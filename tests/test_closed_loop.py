@@ -8,11 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from mmtrack.cli import main
 from mmtrack.closed_loop import IKPipeline, simulate_closed_loop
 from mmtrack.plan import plan_offline
-from mmtrack.scenario import DEFAULT_TIME_STEP
+from mmtrack.analysis import is_success, judge
+from mmtrack.scenario import DEFAULT_TIME_STEP, REFERENCE_PHYSICS, scenario_from_dict, set_path
 from mmtrack.team import initial_configuration
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -110,3 +112,22 @@ def test_ctrl_c_keeps_what_was_logged(tmp_path):
     assert summary["interrupted"] is True and summary["success"] is False
     assert 0 < summary["sim_time_s"] < 20
     assert "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_fast_default_physics_agrees_with_the_reference(quick, quick_plan):
+    """The implicit bushing at 10 ms against Drake's explicit bushing at 1 ms (REFERENCE_PHYSICS)
+    on the quick.yaml closed loop: same verdict, robustness within 0.02, obstacle and self
+    distances within 5 mm, grasp stretch within 1 mm (the tolerances of issue 15)."""
+    data = yaml.safe_load((DATA / "quick.yaml").read_text())
+    for path, value in REFERENCE_PHYSICS.items():
+        set_path(data, path, value)
+    reference = scenario_from_dict(data)
+    assert quick.team.grasp_model == "implicit_bushing" and quick.simulation.plant.time_step == DEFAULT_TIME_STEP
+    samples = quick_plan.samples()
+    fast, ref = (judge(s, samples, simulate_closed_loop(s, samples)).execution for s in (quick, reference))
+    assert is_success(fast)[0] and is_success(ref)[0]
+    assert abs(fast.stl_robustness_executed - ref.stl_robustness_executed) < 0.02
+    assert abs(fast.min_obstacle_distance_m - ref.min_obstacle_distance_m) < 5e-3
+    assert abs(fast.min_self_distance_m - ref.min_self_distance_m) < 5e-3
+    assert abs(fast.grasp_stretch_max_m - ref.grasp_stretch_max_m) < 1e-3
