@@ -21,7 +21,8 @@ any other exception is reported with the input that caused it.
 | 06       | `held_target`               | `check_zero_order_hold`       | `mmtrack.hold.held_values`         |
 
 Each checker lives in the module named after the student's function (e.g.
-`mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report`; `registry` lists them
+`mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report` (notebook 05's two laws share
+`mmtrack.exercises.student_law`); `registry` lists them
 with their points. A checker computes its expected values before it calls the student, and
 withholds the library's own answer meanwhile (`answers`). Grading submissions, each in a process
 of its own: `mmtrack grade` (`mmtrack.course`; `python -m mmtrack.exercises` is the same command).

@@ -9,33 +9,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mmtrack.exercises.report import Report, Stop, call_student, checker, describe_exception, fmt, student_array
+from mmtrack.exercises.report import Report, Stop, checker, describe_exception
+from mmtrack.exercises.student_law import StudentLaw, Torques, judge_torques, torques_case
 
 TOLERANCE = 1e-6  # of the bound's scale: round-off
-
-
-@dataclass
-class StudentLaw:
-    """The student's `fn(plant, context, q_des, kp, kv, c)` as a `mmtrack.control.ControlLaw`."""
-
-    fn: Callable
-    kp: np.ndarray
-    kv: np.ndarray
-    c: float
-
-    def __call__(self, plant, context, q_des: np.ndarray) -> np.ndarray:
-        return np.asarray(self.fn(plant, context, q_des, self.kp, self.kv, self.c), float)
-
-
-@dataclass(frozen=True)
-class _Torques:
-    arm: Any
-    kp: np.ndarray
-    kv: np.ndarray
-    c: float
-    states: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
-    parts: dict[str, np.ndarray]
-    want: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -51,73 +28,31 @@ class _Motion:
     q_des: np.ndarray
 
 
-_TERMS = {
-    "P": "the P term -K_p (q - q_des)",
-    "D": "the D term -K_v qdot",
-    "gravity": "the gravity compensation g(q) = -CalcGravityGeneralizedForces",
-    "damping": "the extra damping -c ||qdot||^2 qdot",
-}
-
-
-def _cases(rng: np.random.Generator) -> list[_Torques | _Motion]:
+def _cases(rng: np.random.Generator) -> list[Torques | _Motion]:
     from mmtrack.arm import make_arm, paper_law
     from mmtrack.notebook import scenario_path
     from mmtrack.scenario import load_scenario
 
     arm = make_arm(load_scenario(scenario_path("quick")), mobile=False, time_step=0.0)
-    plant, ctx = arm.plant, arm.context
     law = paper_law(arm)
     kp, kv, c = law.kp, law.kv, 5.0
-    states, parts = [], {k: [] for k in _TERMS}
-    for _ in range(10):
-        q = arm.q_nominal + rng.uniform(-0.3, 0.3, arm.n)
-        v, q_des = rng.uniform(-1.0, 1.0, arm.n), arm.q_nominal + rng.uniform(-0.2, 0.2, arm.n)
-        arm.set_state(q, v)
-        states.append((q, v, q_des))
-        for name, value in {"P": -kp * (q - q_des), "D": -kv * v, "gravity": -plant.CalcGravityGeneralizedForces(ctx),
-                            "damping": -c * (v @ v) * v}.items():
-            parts[name].append(value)
-    parts = {k: np.concatenate(v) for k, v in parts.items()}
+    damping = ("damping", "the extra damping -c ||qdot||^2 qdot", lambda plant, ctx, v: -c * (v @ v) * v)
+    torques = torques_case(arm, kp, kv, c, "c", damping, rng, 10, 1.0,
+                           "is your extra damping -c ||qdot||^2 qdot, the squared norm of the whole velocity vector?")
     motions = [_Motion(arm, kp, kv, c, arm.q_nominal + rng.uniform(-0.3, 0.3, arm.n), v0, arm.q_nominal.copy())
                for v0 in (np.zeros(arm.n), rng.uniform(-1.5, 1.5, arm.n))]  # from rest (gravity shows), and moving
-    return [_Torques(arm, kp, kv, c, states, parts, sum(parts.values())), *motions]
+    return [torques, *motions]
 
 
 @checker("PD + gravity with velocity-dependent damping, checked by the Lyapunov analysis", _cases,
          answers=("mmtrack.control.pd_gravity_torques",))
-def check_damped_pd_law(fn: Callable, case: _Torques | _Motion, report: Report) -> None:
+def check_damped_pd_law(fn: Callable, case: Torques | _Motion, report: Report) -> None:
     """`fn(plant, context, q_des, kp, kv, c) -> tau (7,)`: tau = -K_p (q - q_des) - (K_v + c ||qdot||^2) qdot
     + g(q), for which V = 1/2 qdot'M qdot + 1/2 e'K_p e decreases at least as fast as -qdot'K_v qdot - c ||qdot||^4."""
     if isinstance(case, _Motion):
         _lyapunov(fn, case, report)
-        return
-    arm, got = case.arm, []
-    for q, v, q_des in case.states:
-        arm.set_state(q, v)
-        described = f"q={fmt(q)}, qdot={fmt(v)}, q_des={fmt(q_des)}, c={case.c:g}"
-        args = (arm.plant, arm.context, q_des.copy(), case.kp.copy(), case.kv.copy(), case.c)
-        got.append(student_array(call_student(fn, args, described), (arm.n,), described))
-    got = np.concatenate(got)
-    if not np.allclose(got, case.want, rtol=1e-6, atol=1e-6):
-        terms = _explained(got - case.want, case.parts)
-        if terms is None:
-            terms = ()
-            report.fail(f"your torques differ from the expected law by up to {np.max(np.abs(got - case.want)):.4g} N*m "
-                        "in a way that is not just a missing or mis-scaled term (is your extra damping -c ||qdot||^2 "
-                        "qdot, the squared norm of the whole velocity vector?)")
-        for name, ci in zip(case.parts, terms):
-            if abs(ci + 1) < 1e-6:
-                report.fail(f"{_TERMS[name]} is missing")
-            elif abs(ci + 2) < 1e-6:
-                report.fail(f"{_TERMS[name]} has the wrong sign")
-            elif abs(ci) > 1e-6:
-                report.fail(f"{_TERMS[name]} is {1 + ci:.4g} times what it should be")
-
-
-def _explained(error: np.ndarray, parts: dict[str, np.ndarray]) -> np.ndarray | None:
-    A = np.stack(list(parts.values()), axis=1)
-    coef, *_ = np.linalg.lstsq(A, error, rcond=None)
-    return coef if np.linalg.norm(A @ coef - error) <= 1e-6 * max(1.0, np.linalg.norm(error)) else None
+    else:
+        judge_torques(fn, case, report)
 
 
 def _lyapunov(fn: Callable, case: _Motion, report: Report) -> None:

@@ -8,7 +8,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mmtrack.exercises.report import Report, Stop, call_student, checker, describe_exception, fmt, student_array
+from mmtrack.exercises.report import Report, Stop, checker, describe_exception
+from mmtrack.exercises.student_law import StudentLaw, Torques, judge_torques, torques_case
 
 
 def tcp_jacobian(plant, context) -> np.ndarray:
@@ -23,32 +24,6 @@ def tcp_jacobian(plant, context) -> np.ndarray:
                                                    p_HE, W, W)
 
 
-@dataclass
-class _StudentLaw:
-    """The student's `fn(plant, context, q_des, kp, kv, payload_kg)` as a `mmtrack.control.ControlLaw`."""
-
-    fn: Callable
-    kp: np.ndarray
-    kv: np.ndarray
-    payload_kg: float
-
-    def __call__(self, plant, context, q_des: np.ndarray) -> np.ndarray:
-        return np.asarray(self.fn(plant, context, q_des, self.kp, self.kv, self.payload_kg), float)
-
-
-@dataclass(frozen=True)
-class _Torques:
-    """The law at random states (q, qdot, q_des): one check of all of them."""
-
-    arm: Any  # mmtrack.arm.Arm, shared by the cases
-    kp: np.ndarray
-    kv: np.ndarray
-    payload_kg: float
-    states: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
-    parts: dict[str, np.ndarray]  # the law's four terms, concatenated over the states
-    want: np.ndarray
-
-
 @dataclass(frozen=True)
 class _Hold:
     """Hold the payload (its weight as the constant disturbance w) for 1 s at the nominal q."""
@@ -61,7 +36,7 @@ class _Hold:
     paper_offset: float  # rad: where the paper's law settles, ||K_p^-1 w||
 
 
-def _cases(rng: np.random.Generator) -> list[_Torques | _Hold]:
+def _cases(rng: np.random.Generator) -> list[Torques | _Hold]:
     from mmtrack.arm import make_arm, paper_law
     from mmtrack.notebook import scenario_path
     from mmtrack.scenario import load_scenario
@@ -71,67 +46,24 @@ def _cases(rng: np.random.Generator) -> list[_Torques | _Hold]:
     law = paper_law(arm)
     kp, kv, m = law.kp, law.kv, 2.0
     f = -m * plant.gravity_field().gravity_vector()
-    states, parts = [], {"P": [], "D": [], "gravity": [], "feed-forward": []}
-    for _ in range(12):
-        q = arm.q_nominal + rng.uniform(-0.3, 0.3, arm.n)
-        v, q_des = rng.uniform(-0.5, 0.5, arm.n), arm.q_nominal + rng.uniform(-0.2, 0.2, arm.n)
-        arm.set_state(q, v)
-        states.append((q, v, q_des))
-        for name, value in {"P": -kp * (q - q_des), "D": -kv * v, "gravity": -plant.CalcGravityGeneralizedForces(ctx),
-                            "feed-forward": tcp_jacobian(plant, ctx).T @ f}.items():
-            parts[name].append(value)
-    parts = {k: np.concatenate(v) for k, v in parts.items()}
+    feed_forward = ("feed-forward", "the payload feed-forward J_E^T (0, 0, m g)",
+                    lambda plant, ctx, v: tcp_jacobian(plant, ctx).T @ f)
+    torques = torques_case(arm, kp, kv, m, "payload_kg", feed_forward, rng, 12, 0.5,
+                           "compare each term with the formula")
     arm.set_state(arm.q_nominal, np.zeros(arm.n))
     w = -tcp_jacobian(plant, ctx).T @ f
-    return [_Torques(arm, kp, kv, m, states, parts, sum(parts.values())),
-            _Hold(arm, kp, kv, m, w, float(np.linalg.norm(w / kp)))]
+    return [torques, _Hold(arm, kp, kv, m, w, float(np.linalg.norm(w / kp)))]
 
 
 @checker("PD + gravity law with a payload feed-forward", _cases, answers=("mmtrack.control.pd_gravity_torques",))
-def check_pd_law(fn: Callable, case: _Torques | _Hold, report: Report) -> None:
+def check_pd_law(fn: Callable, case: Torques | _Hold, report: Report) -> None:
     """`fn(plant, context, q_des, kp, kv, payload_kg) -> tau (7,)` for the fixed-base Panda of
     `mmtrack.arm`: tau = -K_p (q - q_des) - K_v qdot + g(q) + J_E(q)^T (0, 0, m g), which
     holds a payload of m kg at the TCP with no static error."""
     if isinstance(case, _Hold):
         _payload_settles(fn, report, case)
-        return
-    arm, m = case.arm, case.payload_kg
-    got = []
-    for q, v, q_des in case.states:
-        arm.set_state(q, v)
-        described = f"q={fmt(q)}, qdot={fmt(v)}, q_des={fmt(q_des)}, payload_kg={m}"
-        args = (arm.plant, arm.context, q_des.copy(), case.kp.copy(), case.kv.copy(), m)
-        got.append(student_array(call_student(fn, args, described), (arm.n,), described))
-    got = np.concatenate(got)
-    if not np.allclose(got, case.want, rtol=1e-6, atol=1e-6):
-        _explain_torques(report, got - case.want, case.parts)
-
-
-_TERMS = {
-    "P": "the P term -K_p (q - q_des)",
-    "D": "the D term -K_v qdot",
-    "gravity": "the gravity compensation g(q) = -CalcGravityGeneralizedForces",
-    "feed-forward": "the payload feed-forward J_E^T (0, 0, m g)",
-}
-
-
-def _explain_torques(report: Report, error: np.ndarray, parts: dict[str, np.ndarray]) -> None:
-    """Explain tau_student - tau_expected as multiples of the law's four terms, or say by how much it is off."""
-    A = np.stack(list(parts.values()), axis=1)
-    c, *_ = np.linalg.lstsq(A, error, rcond=None)
-    if np.linalg.norm(A @ c - error) > 1e-6 * max(1.0, np.linalg.norm(error)):
-        report.fail(f"your torques differ from the expected law by up to {np.max(np.abs(error)):.4g} N*m in a way "
-                    "that is not just a missing or mis-scaled term: compare each term with the formula")
-        return
-    for (name, ci) in zip(parts, c):
-        if abs(ci) < 1e-6:
-            continue
-        if abs(ci + 1) < 1e-6:
-            report.fail(f"{_TERMS[name]} is missing")
-        elif abs(ci + 2) < 1e-6:
-            report.fail(f"{_TERMS[name]} has the wrong sign")
-        else:
-            report.fail(f"{_TERMS[name]} is {1 + ci:.4g} times what it should be")
+    else:
+        judge_torques(fn, case, report)
 
 
 def _payload_settles(fn: Callable, report: Report, case: _Hold) -> None:
@@ -142,7 +74,7 @@ def _payload_settles(fn: Callable, report: Report, case: _Hold) -> None:
 
     arm = case.arm
     arm.set_state(arm.q_nominal, np.zeros(arm.n))
-    student = _StudentLaw(fn, case.kp, case.kv, case.payload_kg)
+    student = StudentLaw(fn, case.kp, case.kv, case.payload_kg)
     try:
         tr = simulate_arm(arm, student, arm.q_nominal, disturbance=ConstantDisturbance(case.w), duration=1.0)
     except Exception as e:  # noqa: BLE001 - the student's law inside the simulator
