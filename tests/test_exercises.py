@@ -224,3 +224,58 @@ def test_several_exercises_per_notebook():
 
     assert [e.function for e in exercises("04")] == ["collision_potential", "object_cost"]
     assert len({e.function for e in EXERCISES}) == len(EXERCISES)
+
+
+# ------------------------------------------- notebook 06's loop_tuning: graded by one closed loop each
+
+
+loop_tuning = solution("loop_tuning")
+
+
+@pytest.mark.parametrize("values, expected", [
+    (lambda: {"controller": {"kp_arm": (-1.0,) * 7}}, "your values: controller.kp_arm: gains must be positive"),
+    (lambda: {"ik": {"collision_weight": -1.0}}, "your values: ik.collision_weight: "),
+    (lambda: {"ik": {"rate_hz": 100.0}}, "ik.rate_hz: not a field this exercise tunes (one of collision_weight"),
+    (lambda: {"gains": {}}, "'gains': not a part this exercise tunes"),
+    (lambda: None, "your function returned None: did you forget `return`?"),
+    (lambda: [1.0], "your function returned list, not a mapping"),
+])
+def test_loop_tuning_bad_values_are_one_line_naming_the_field(values, expected):
+    """Values that cannot be run are caught before the simulation: no credit, one line that names the field."""
+    result = ex.check_loop_tuning(values)
+    assert result.status == "failed" and (result.passed_checks, result.checks) == (0, 4), result
+    (message,) = result.messages
+    assert message.startswith(expected) and "\n" not in message, message
+
+
+def test_loop_tuning_placeholder_is_not_implemented_yet():
+    result = ex.check_loop_tuning(placeholder)
+    assert result.status == "not implemented" and "NotImplementedError" in result.messages[0]
+
+
+@pytest.mark.slow
+def test_loop_tuning_solution_passes():
+    result = ex.check_loop_tuning(loop_tuning)
+    assert result.passed and (result.passed_checks, result.checks) == (4, 4), result
+
+
+@pytest.mark.slow
+def test_loop_tuning_detuned_loop_gets_the_contact_check_only():
+    """Left as DETUNED (no collision term, soft arms): the bases run into block_north and the object gets
+    stuck; only 'no contact' passes, and each failure says what the physics did."""
+    result = ex.check_loop_tuning(lambda: {})
+    assert (result.passed_checks, result.checks) == (1, 4), result
+    clearance, robustness, tracking = result.messages
+    assert clearance.startswith("robot1::base came within ") and "of block_north at t = " in clearance
+    assert "collision term" in clearance
+    assert "the object missed the goal region by " in robustness and robustness.startswith("robustness -")
+    assert "it got stuck on the way" in tracking
+
+
+@pytest.mark.slow
+def test_loop_tuning_soft_arms_lose_the_tracking_check():
+    """The collision term back on but the arms still soft: the task is met, the object lags its plan."""
+    result = ex.check_loop_tuning(lambda: {"ik": {"collision_weight": 1.0}})
+    assert (result.passed_checks, result.checks) == (3, 4) and result.score == pytest.approx(0.75), result
+    (message,) = result.messages
+    assert message.startswith("the object strayed up to ") and "soft arm gains let it sag and lag" in message

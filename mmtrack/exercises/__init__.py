@@ -19,6 +19,7 @@ any other exception is reported with the input that caused it.
 | 05       | `payload_pd_law`            | `check_pd_law`                | `mmtrack.arm` (simulated)          |
 | 05       | `damped_pd_law`             | `check_damped_pd_law`         | `mmtrack.lyapunov` (simulated)     |
 | 06       | `held_target`               | `check_zero_order_hold`       | `mmtrack.hold.held_values`         |
+| 06       | `loop_tuning`               | `check_loop_tuning`           | the closed loop (`mmtrack.analysis`)|
 
 Each checker lives in the module named after the student's function (e.g.
 `mmtrack.exercises.superellipse`), built with `mmtrack.exercises.report` (notebook 05's two laws share
@@ -33,6 +34,7 @@ from mmtrack.exercises.damped_pd_law import check_damped_pd_law
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.loop_tuning import check_loop_tuning
 from mmtrack.exercises.maps2_step import check_maps2_descent_step
 from mmtrack.exercises.object_cost import check_object_cost
 from mmtrack.exercises.payload_pd_law import check_pd_law, tcp_jacobian
@@ -52,6 +54,7 @@ __all__ = [
     "check_damped_pd_law",
     "check_formation_bases",
     "check_hermite_basis",
+    "check_loop_tuning",
     "check_maps2_descent_step",
     "check_object_cost",
     "check_pd_law",

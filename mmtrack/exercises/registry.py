@@ -9,6 +9,7 @@ from mmtrack.exercises.damped_pd_law import check_damped_pd_law
 from mmtrack.exercises.formation_bases import check_formation_bases
 from mmtrack.exercises.held_target import check_zero_order_hold
 from mmtrack.exercises.hermite_basis import check_hermite_basis
+from mmtrack.exercises.loop_tuning import check_loop_tuning
 from mmtrack.exercises.maps2_step import check_maps2_descent_step
 from mmtrack.exercises.object_cost import check_object_cost
 from mmtrack.exercises.payload_pd_law import check_pd_law
@@ -33,6 +34,9 @@ class Exercise:
         return f"{self.notebook} {self.function}"
 
 
+# The closed loop on data/quick.yaml (20 s simulated) grades in ~30 s on a 2-core machine: room for a slower one.
+LOOP_TUNING_TIMEOUT_S = 300.0
+
 EXERCISES = (
     Exercise("00", "formation_bases", check_formation_bases),
     Exercise("01", "until_robustness", check_until_robustness),
@@ -45,6 +49,7 @@ EXERCISES = (
     Exercise("05", "payload_pd_law", check_pd_law),
     Exercise("05", "damped_pd_law", check_damped_pd_law),
     Exercise("06", "held_target", check_zero_order_hold),
+    Exercise("06", "loop_tuning", check_loop_tuning, timeout_s=LOOP_TUNING_TIMEOUT_S),
 )
 EXERCISE_TAG = "exercise"  # cell tag of the students' code cells
 
