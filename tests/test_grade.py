@@ -188,3 +188,21 @@ def test_bad_input_is_one_line(tmp_path, args, field):
     run = mmtrack("grade", *args, cwd=tmp_path)
     assert run.returncode == 2 and run.stdout == ""
     assert run.stderr.startswith(f"mmtrack: error: {field}") and run.stderr.count("\n") == 1, run.stderr
+
+
+@pytest.mark.slow
+def test_loop_tuning_is_graded_by_a_closed_loop_past_the_default_timeout(tmp_path):
+    """notebook 06's loop_tuning in the real grader: the solution runs a whole closed loop (~30 s on 2 cores),
+    longer than --timeout 20, and passes on the exercise's own timeout; values that cannot run are one line
+    naming the field."""
+    from pathlib import Path
+
+    solution = Path(__file__).resolve().parent.parent / "course" / "solutions" / "06_loop_tuning.py"
+    (tmp_path / "ada.py").write_text(solution.read_text())
+    (tmp_path / "bob.py").write_text('def loop_tuning():\n    return {"controller": {"kv_arm": (-1.0,) * 7}}\n')
+    run = mmtrack("grade", "ada.py", "bob.py", "--format", "json", "--timeout", "20", cwd=tmp_path)
+    students = by_student(json.loads(run.stdout))
+    assert students["ada"]["score"] == 10 and students["ada"]["exercises"][0]["passed_checks"] == 4, students["ada"]
+    bob = students["bob"]["exercises"][0]
+    assert students["bob"]["score"] == 0
+    assert bob["messages"] == ["your values: controller.kv_arm: gains must be positive"]
