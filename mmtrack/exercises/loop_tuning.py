@@ -11,7 +11,7 @@ so the per-student seed changes nothing here.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -48,7 +48,6 @@ class _Loop:
     plan: Any  # mmtrack.references.PlanSamples
     execution: Any = None  # mmtrack.analysis.Execution of the run
     min_clearance_time_s: float = float("nan")
-    changed: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -115,10 +114,13 @@ def _run(fn: Callable, loop: _Loop) -> None:
     loop.min_clearance_time_s = float(log.t[log.min_obstacle_distance_m.idxmin()])
 
 
-def _pair(pair: str) -> str:
-    """'robot2::base | obstacle_block_south' as 'robot2::base came ... of block_south' wants it."""
+def _pair(pair: str) -> tuple[str, str]:
+    """A geometry pair 'robot2::base | obstacle_block_south' as ('robot2::base', 'block_south'), the
+    obstacle (if any) second."""
     a, _, b = pair.partition(" | ")
-    return f"{a} came within {{}} of {b.removeprefix('obstacle_')}"
+    if a.startswith("obstacle_"):
+        a, b = b, a
+    return a, b.removeprefix("obstacle_")
 
 
 def _length(m: float) -> str:
@@ -149,15 +151,17 @@ def check_loop_tuning(fn: Callable, case: _Check, report: Report) -> None:
     if case.what == "contacts":
         c = e.contacts
         if c["count"]:
-            report.fail(f"{c['deepest_pair']} touched ({c['count']} contact samples, first at t = "
+            a, b = _pair(c["deepest_pair"])
+            report.fail(f"{a} touched {b} ({c['count']} contact samples, first at t = "
                         f"{c['first_time_s']:.2f} s, {1000 * c['deepest_penetration_m']:.1f} mm deep)")
         elif e.min_self_distance_m <= 0:
             report.fail(f"self collision: {e.min_self_pair} ({100 * e.min_self_distance_m:.1f} cm)")
     elif case.what == "clearance":
         if e.min_obstacle_distance_m < MIN_CLEARANCE_M:
-            near = _pair(e.min_obstacle_pair).format(_length(e.min_obstacle_distance_m))
-            report.fail(f"{near} at t = {loop.min_clearance_time_s:.1f} s; it should keep at least "
-                        f"{100 * MIN_CLEARANCE_M:.0f} cm (is the IK's collision term on?)")
+            a, b = _pair(e.min_obstacle_pair)
+            report.fail(f"{a} came within {_length(e.min_obstacle_distance_m)} of {b} at t = "
+                        f"{loop.min_clearance_time_s:.1f} s; it should keep at least {_length(MIN_CLEARANCE_M)} "
+                        "(is the IK's collision term on?)")
     elif case.what == "robustness":
         rho = e.stl_robustness_executed
         if rho is None or rho <= 0:
