@@ -104,11 +104,11 @@ def _run(fn: Callable, loop: _Loop) -> None:
         result = simulate_closed_loop(scenario, loop.plan, workers=0)
         report = analysis.judge(scenario, loop.plan, result)
     except Exception as e:  # noqa: BLE001 - the student's gains inside the simulator
-        raise Stop(f"the closed loop with your values failed ({describe_exception(e)}): gains far too large make "
+        raise Stop(f"the closed loop with your values failed ({describe_exception(e)}): gains far too large can make "
                    "the 1 ms plant step unstable") from None
     if not np.all(np.isfinite(result.x)):
         raise Stop("the closed loop with your values blew up (the simulated state became NaN): gains far too "
-                   "large make the 1 ms plant step unstable")
+                   "large can make the 1 ms plant step unstable")
     loop.execution = report.execution
     log = report.log
     loop.min_clearance_time_s = float(log.t[log.min_obstacle_distance_m.idxmin()])
