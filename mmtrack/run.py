@@ -167,11 +167,13 @@ def simulate_and_judge(scenario: Scenario, plan: PlanSamples, folder: Path, plan
 
 def run_job(scenario: Scenario, out_dir: Path, force: bool = False, seed: int | None = None,
             until: float | None = None, use_meshcat: bool = True, workers: int = 1,
-            show_progress: bool = True) -> RunOutcome:
-    """The main job: plan offline, simulate the closed loop, judge, and write DIR atomically:
-    the plan's files, summary.json, log.csv, figures/ and recording.html (with Meshcat)."""
+            show_progress: bool = True, plan: OfflinePlan | None = None) -> RunOutcome:
+    """The main job: plan offline (unless given the scenario's `plan`), simulate the closed loop,
+    judge, and write DIR atomically: the plan's files, summary.json, log.csv, figures/ and
+    recording.html (with Meshcat)."""
     check_output_dir(out_dir, force)
-    plan = plan_offline(scenario, seed)
+    if plan is None:
+        plan = plan_offline(scenario, seed)
     meshcat = None
     if use_meshcat:
         from mmtrack.visualization import start_meshcat
