@@ -485,6 +485,16 @@ class _Planner:
                 out.add(task.key)
         return frozenset(out)
 
+    def _focus(self, active: frozenset[str]) -> frozenset[str]:
+        """`active` with at most one F or G F task, drawn by the rng when several are active: each
+        needs only some instant, so one sample serves one of them; descending on all at once asks
+        for one point in every target (two patrol points 2 m apart: no sample ever converges)."""
+        eventual = sorted(t.key for t in self._tasks() if t.key in active and t.kind != "G")
+        if len(eventual) < 2:
+            return active
+        keep = eventual[self.rng.integers(len(eventual))]
+        return active - (set(eventual) - {keep})
+
     @staticmethod
     def _gf_uncovered(task: AtomicTask, s: float) -> bool:
         """Whether some window [t+c, t+d], t in [a,b], containing s lacks a satisfying sample."""
@@ -606,7 +616,7 @@ class _Planner:
         next_gap = self.times[k] - s if k < len(self.times) else np.inf
         if min(s - self.times[k - 1], next_gap) < _MIN_GAP:
             return False
-        active = self._active(s)
+        active = self._focus(self._active(s))
         preds = [p for t in self._tasks() if t.key in active for p in t.preds]
         if not preds:
             return False
