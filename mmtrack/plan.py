@@ -13,7 +13,8 @@ path's least clearance from O over that window (pad: the time the object takes t
 formation's diameter), and the same for the obstacles it passes as closely there (the other side
 of a gap), so that it passes farther away (through the middle of a passage, or round the other
 side); at most `footprint.max_replans` times, each recorded in `replans`. The robustness reported
-is always the scenario's own phi's.
+is always the scenario's own phi's. A first plan whose smoothing violates phi is planned again
+with the next seed (the same budget, recorded the same way).
 `run_plan(scenario, out_dir, force)` writes into a temporary directory beside `out_dir` and renames
 it into place only when everything succeeded, so an error never leaves a half-written result.
 """
@@ -242,13 +243,24 @@ def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula,
 def plan_offline(scenario: Scenario, seed: int | None = None) -> OfflinePlan:
     """MAPS^2 and smoothing, then the footprint planner along the smoothed object trajectory; where
     that is infeasible near obstacles, the object re-planned (module docstring); where MAPS^2 finds
-    no trajectory for the stronger task, it tries the next seed. Each object plan after the first
-    counts against `footprint.max_replans`; then raises the last FootprintInfeasible (obstacle(s), times)."""
+    no trajectory for the stronger task, or the smoothing of the first plan violates phi (a witness
+    instant cut off at a sharp turn), it tries the next seed. Each object plan after the first
+    counts against `footprint.max_replans`; then raises the last FootprintInfeasible (obstacle(s),
+    times) or SmoothingError."""
     seed = scenario.seed if seed is None else seed
     budget = scenario.footprint.max_replans
-    result = plan_object(scenario, seed)
-    target: Formula = result.phi
     replans: list[dict] = []
+    while True:
+        try:
+            result = plan_object(scenario, seed)
+            break
+        except SmoothingError as m:
+            if len(replans) >= budget:
+                raise
+            replans.append({"obstacles": [], "times_s": [], "reason": str(m),
+                            "change": [f"the same task with seed {seed + 1}"], "seed": seed})
+            seed += 1
+    target: Formula = result.phi
     while True:
         try:
             return OfflinePlan(result, plan_footprints(scenario, result.object_trajectory), tuple(replans))
