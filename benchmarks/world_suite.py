@@ -8,8 +8,9 @@ TASK_KINDS[i % 6], N = 2 + (i // 6) % 3 and K = 1 + (i // 18) % 2, so 36 worlds 
 (kind, N, K) once and any 18 consecutive ones every (kind, N); then every data/*.yaml. Each is
 planned by `plan_offline` (MAPS^2, smoothing, footprints, footprint-aware re-plans); a failure is
 recorded with its one-line reason and the suite goes on. The closed loop (`mmtrack.run.run_job` on
-the plan just made, no Meshcat) runs on `--closed-loop` of the planned scenarios, the shortest
-horizons first, taking N = 2, 3, 4 in turn.
+the plan just made, no Meshcat) runs on `--closed-loop` of the planned scenarios up to
+`--max-horizon`, taking N = 2, 3, 4 in turn and, for each, the least represented task kind so
+far, then the shortest horizon.
 
 DIR gets, per scenario, `<name>/scenario.yaml`, `<name>/plan/` (the plan's files) or
 `<name>/plan_error.txt`, and `<name>/run/` (an `mmtrack run` folder) for the closed-loop subset;
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -97,17 +99,21 @@ def plan_row(entry: Entry, folder: Path) -> tuple[dict, OfflinePlan | None]:
     return row, plan
 
 
-def closed_loop_subset(rows: list[dict], count: int) -> list[str]:
-    """Names of `count` planned scenarios: N = 2, 3, 4 in turn, each the shortest horizon left
-    (ties by name); fewer if fewer planned."""
-    by_n = {n: sorted((r for r in rows if r["plan"] == "ok" and r["n_robots"] == n),
-                      key=lambda r: (r["horizon_s"], r["scenario"])) for n in (2, 3, 4)}
-    chosen: list[str] = []
-    while len(chosen) < count and any(by_n.values()):
+def closed_loop_subset(rows: list[dict], count: int, max_horizon: float) -> list[str]:
+    """Names of `count` planned scenarios of horizon <= max_horizon (s): N = 2, 3, 4 in turn, each
+    time the one whose task kind is the least represented among those chosen, then the shortest
+    horizon (ties by name); fewer if fewer qualify."""
+    left = [r for r in rows if r["plan"] == "ok" and r["horizon_s"] <= max_horizon]
+    chosen: list[dict] = []
+    while len(chosen) < count and left:
         for n in (2, 3, 4):
-            if by_n[n] and len(chosen) < count:
-                chosen.append(by_n[n].pop(0)["scenario"])
-    return chosen
+            pool = [r for r in left if r["n_robots"] == n]
+            if pool and len(chosen) < count:
+                kinds = Counter(r["kind"] for r in chosen)
+                best = min(pool, key=lambda r: (kinds[r["kind"]], r["horizon_s"], r["scenario"]))
+                chosen.append(best)
+                left.remove(best)
+    return [r["scenario"] for r in chosen]
 
 
 def closed_loop_row(entry: Entry, plan: OfflinePlan, folder: Path, workers: int) -> tuple[dict, bool]:
@@ -203,6 +209,8 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--closed-loop", type=int, default=4, metavar="K",
                     help="how many planned scenarios get a closed loop")
+    ap.add_argument("--max-horizon", type=float, default=100.0,
+                    help="longest task horizon (s) of a closed-loop scenario")
     ap.add_argument("--workers", type=int, choices=(0, 1), default=1,
                     help="IK worker processes of each closed loop (0: solve in the simulation's process)")
     ap.add_argument("--no-data", action="store_true", help="leave out data/*.yaml")
@@ -219,7 +227,7 @@ def main() -> None:
             if plan is not None:
                 plans[name] = plan
             print(plan_line(rows[name]), flush=True)
-        for name in closed_loop_subset(list(rows.values()), args.closed_loop):
+        for name in closed_loop_subset(list(rows.values()), args.closed_loop, args.max_horizon):
             t0 = time.perf_counter()
             figures, interrupted = closed_loop_row(entries[name], plans[name], args.out / name, args.workers)
             rows[name] |= figures
