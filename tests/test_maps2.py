@@ -180,6 +180,18 @@ def test_depth_three(formula, kinds):
         assert sorted(t.kind for t in plan.maps2.tasks) == kinds
 
 
+def test_two_patrol_points_alternate():
+    # Two G F tasks active at once, targets 2 m apart (the generated `patrol` template): each sample
+    # serves one of them (a joint descent never converged and MAPS^2 found nothing). Smoothing may
+    # cut the sharp turns at the points (plan_offline then tries the next seed): MAPS^2 alone here.
+    s, phi = quick_with("G[4,10](F[0,10](norm(p - [-2.5, 1, 0.6]) <= eps)) "
+                        "& G[4,10](F[0,10](norm(p - [-2.5, -1, 0.6]) <= eps))")
+    for seed in (0, 1):
+        result = plan_maps2(phi, s, seed)
+        check_plan(s, phi, result, clearance=None)
+        assert [t.kind for t in result.tasks] == ["GF", "GF"]
+
+
 def test_until_over_a_window_takes_a_reachable_offset():
     # x >= -1.5 is 1 m from the start: an offset below ~3 s cannot be met (seed 1 draws 2.8 s first).
     for seed in range(4):
