@@ -254,6 +254,9 @@ def _snopt_options(iterations: int, step_limit: float) -> SolverOptions:
     o.SetOption(sid, "Major optimality tolerance", 1e-5)
     o.SetOption(sid, "Major feasibility tolerance", 1e-7)
     o.SetOption(sid, "Major step limit", step_limit)
+    # No gradient check at the first point: one evaluation (kinematics and distances) less per
+    # solve, the same iterates (the gradients are checked against finite differences in tests/test_ik.py).
+    o.SetOption(sid, "Verify level", -1)
     return o
 
 
