@@ -1,6 +1,6 @@
 """World suite: plan a batch of generated worlds and data/*.yaml, then run the closed loop on a subset.
 
-    .venv/bin/python benchmarks/world_suite.py --out runs/world_suite                 # 36 worlds + data/*.yaml
+    .venv/bin/python benchmarks/world_suite.py --workers 0 --out runs/world_suite   # 36 worlds, data/*.yaml, 15 runs
     .venv/bin/python benchmarks/world_suite.py --worlds 6 --closed-loop 0 --out /tmp/suite
 
 Worlds (deterministic): world i = 0..W-1 is `build_world(first_seed + i, N, K, kind)` with kind
@@ -38,14 +38,14 @@ from mmtrack.worlds import TASK_KINDS, build_world
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 PLAN_TARGET, CLOSED_LOOP_TARGET, IK_P99_TARGET_MS = 0.95, 0.90, 50.0
+CLOSED_LOOP_SHOWN = ("robustness_executed", "min_obstacle_distance_m", "ik_p50_ms", "ik_p99_ms", "rtf")
 
 
 @dataclass(frozen=True)
 class Entry:
-    """One scenario of the suite: a generated world (seed, N, K, kind) or a data file."""
+    """One scenario of the suite: a generated world (N, K, kind) or a data file."""
 
     name: str
-    source: str  # "generated" or the data file's name
     n_robots: int
     passages: int | None  # K of a generated world
     kind: str  # task kind, or "data"
@@ -64,10 +64,10 @@ def suite_entries(count: int, first_seed: int = 0, data: bool = True) -> list[En
     out = []
     for seed, n, k, kind in world_specs(count, first_seed):
         world = build_world(seed, n, k, kind)
-        out.append(Entry(world.scenario["name"], "generated", n, k, kind, world.to_yaml(), world.to_scenario()))
+        out.append(Entry(world.scenario["name"], n, k, kind, world.to_yaml(), world.to_scenario()))
     for path in sorted(DATA.glob("*.yaml")) if data else []:
         s = load_scenario(path)
-        out.append(Entry(path.stem, path.name, s.team.n_robots, None, "data", path.read_text(), s))
+        out.append(Entry(path.stem, s.team.n_robots, None, "data", path.read_text(), s))
     return out
 
 
@@ -207,7 +207,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--worlds", type=int, default=36, help="how many generated worlds (36: every kind, N, K once)")
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--closed-loop", type=int, default=4, metavar="K",
+    ap.add_argument("--closed-loop", type=int, default=15, metavar="K",
                     help="how many planned scenarios get a closed loop")
     ap.add_argument("--max-horizon", type=float, default=100.0,
                     help="longest task horizon (s) of a closed-loop scenario")
@@ -231,11 +231,9 @@ def main() -> None:
             t0 = time.perf_counter()
             figures, interrupted = closed_loop_row(entries[name], plans[name], args.out / name, args.workers)
             rows[name] |= figures
-            p99 = figures.get("ik_p99_ms")
             print(f"{name:<28} closed loop {figures['closed_loop']} in {time.perf_counter() - t0:.0f} s: "
-                  f"robustness {figures.get('robustness_executed')}, min obstacle distance "
-                  f"{figures.get('min_obstacle_distance_m')}, IK p99 {p99 if p99 is None else round(p99, 1)} ms "
-                  f"{figures['cl_reason']}", flush=True)
+                  + ", ".join(f"{k} {_cell(figures[k])}" for k in CLOSED_LOOP_SHOWN if k in figures)
+                  + f" {figures['cl_reason']}", flush=True)
             if interrupted:
                 break
     except KeyboardInterrupt:
