@@ -243,3 +243,14 @@ def test_sequence_and_eventually_worlds_plan(seed, n, k, kind):
     assert summary["min_superellipse_margin"] >= -1e-6 and summary["min_base_distance_m"] >= 0.7 - 1e-6
     assert summary["min_clearance_m"] >= 0.5
     crossings_inside_passages(s, plan.object.object_trajectory)
+
+
+@pytest.mark.slow
+def test_patrol_world_whose_first_smoothing_fails_plans_with_the_next_seed():
+    # gen-s35-n4-k2-mixed: seed 35's MAPS^2 plan meets phi, but smoothing rounds a patrol turn out
+    # of the reach radius; plan_offline plans again with seed 36 (one re-plan, recorded).
+    s = build_world(35, 4, 2, "mixed").to_scenario()
+    plan = plan_offline(s)
+    (replan,) = plan.replans
+    assert replan["reason"].startswith("smoothing.sigma") and replan["seed"] == 35 and plan.object.seed == 36
+    assert plan.summary()["stl_robustness_plan"] > 0
