@@ -82,6 +82,7 @@ def plan_row(entry: Entry, folder: Path) -> tuple[dict, OfflinePlan | None]:
     try:
         plan = plan_offline(scenario)
     except Exception as e:  # noqa: BLE001 - a planner failure (or a bug) is recorded, the suite goes on
+        _reraise_interrupt(e)
         planner = type(e).__name__ in ("Maps2Error", "SmoothingError", "FootprintInfeasible", "ScenarioError")
         reason = str(e).splitlines()[0] if str(e) else ""
         row |= {"plan": "failed" if planner else "error", "plan_time_s": time.perf_counter() - t0,
@@ -97,6 +98,13 @@ def plan_row(entry: Entry, folder: Path) -> tuple[dict, OfflinePlan | None]:
     with atomic_output_dir(folder / "plan", force=True) as tmp:
         write_plan_files(plan, tmp)
     return row, plan
+
+
+def _reraise_interrupt(e: Exception) -> None:
+    """Ctrl-C inside a SNOPT callback reaches Python as Drake's RuntimeError naming KeyboardInterrupt:
+    raise it as what it is, so that the suite stops."""
+    if "KeyboardInterrupt" in str(e):
+        raise KeyboardInterrupt from e
 
 
 def closed_loop_subset(rows: list[dict], count: int, max_horizon: float) -> list[str]:
@@ -123,6 +131,7 @@ def closed_loop_row(entry: Entry, plan: OfflinePlan, folder: Path, workers: int)
         outcome = run_job(entry.scenario, folder / "run", force=True, use_meshcat=False, workers=workers,
                           show_progress=False, plan=plan)
     except Exception as e:  # noqa: BLE001 - a crash of one run is recorded, the suite goes on
+        _reraise_interrupt(e)
         return {"closed_loop": "error", "cl_reason": f"{type(e).__name__}: {str(e).splitlines()[0]}"}, False
     s, e = outcome.summary, outcome.summary.execution
     figures = {"closed_loop": "ok" if s.success else "failed", "robustness_executed": e.stl_robustness_executed,
