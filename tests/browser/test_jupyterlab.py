@@ -18,6 +18,8 @@ NOTEBOOKS = Path(__file__).resolve().parents[2] / "notebooks"
 
 RUN_TIMEOUT_S = 900  # notebook 05 in short mode takes a few minutes on 2 shared cores
 WIDGET_TIMEOUT_S = 120
+# A screenshot waits for the page's fonts; on a loaded 2-core machine that took over Playwright's 30 s once.
+SCREENSHOT_TIMEOUT_MS = 120_000
 
 # JavaScript against JupyterLab's application object (LabApp.expose_app_in_browser).
 JS_READY = """(path) => {
@@ -73,7 +75,7 @@ def test_notebook_runs_and_widget_responds(browser, lab, screenshots, notebook):
         page.goto(lab.notebook_url(notebook))
         state = _run_all(page, notebook)
         stem = Path(notebook).stem
-        page.screenshot(path=screenshots / f"{stem}-ran.png")
+        page.screenshot(path=screenshots / f"{stem}-ran.png", timeout=SCREENSHOT_TIMEOUT_MS)
         assert not state["errors"], f"{notebook}: error outputs {state['errors']}"
         assert state["pending"] == 0
         assert not _tracebacks(page), f"{notebook}: rendered tracebacks {_tracebacks(page)}"
@@ -91,7 +93,7 @@ def test_notebook_runs_and_widget_responds(browser, lab, screenshots, notebook):
         output = interact.locator(".widget-output")
         interact.scroll_into_view_if_needed()
         before = output.inner_html()
-        interact.screenshot(path=screenshots / f"{stem}-widget-before.png")
+        interact.screenshot(path=screenshots / f"{stem}-widget-before.png", timeout=SCREENSHOT_TIMEOUT_MS)
         value_before = handle.get_attribute("aria-valuetext")  # aria-valuenow is rounded to 0.1
         handle.focus()
         handle.press("ArrowRight")
@@ -106,7 +108,7 @@ def test_notebook_runs_and_widget_responds(browser, lab, screenshots, notebook):
                 f"{notebook}: the widget's output did not change after moving the slider")
             time.sleep(0.5)
         time.sleep(1.0)  # let the new figure finish rendering
-        interact.screenshot(path=screenshots / f"{stem}-widget-after.png")
+        interact.screenshot(path=screenshots / f"{stem}-widget-after.png", timeout=SCREENSHOT_TIMEOUT_MS)
         assert output.inner_html() != before
         assert not _tracebacks(page), f"{notebook}: the widget raised {_tracebacks(page)}"
     finally:
@@ -151,7 +153,7 @@ def test_meshcat_recording_is_drawn(browser, screenshots, tmp_path):
         canvas = page.locator("canvas").first
         canvas.wait_for(state="visible", timeout=60_000)
         page.wait_for_timeout(3000)  # a few frames of the animation
-        png = canvas.screenshot(path=screenshots / "meshcat-recording.png")
+        png = canvas.screenshot(path=screenshots / "meshcat-recording.png", timeout=SCREENSHOT_TIMEOUT_MS)
     finally:
         page.close()
     pixels = _canvas_pixels(png)
