@@ -3,7 +3,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -99,14 +98,14 @@ def test_ctrl_c_keeps_what_was_logged(tmp_path):
         [sys.executable, "-m", "mmtrack.cli", "run", str(DATA / "quick.yaml"), "--out", str(out), "--no-meshcat"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
-        time.sleep(0.5)
-        if any((p / "figures" / "footprints.png").exists() for p in tmp_path.glob(".run*")):
-            break  # planning and its figures done: the simulation is being set up
-    time.sleep(6.0)  # set-up (a few s on a loaded machine) and some simulated time
+    seen = []
+    for line in proc.stderr:  # progress lines (not a terminal: one every 10 % of the simulated time)
+        seen.append(line)
+        if line.startswith("simulated"):
+            break  # the simulation runs: interrupt it (at the default physics quick.yaml takes a few s)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
+    err = "".join(seen) + err
     assert proc.returncode == 130, err[-2000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["success"] is False
