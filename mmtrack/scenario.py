@@ -286,8 +286,9 @@ class ControllerParams:
     kv_arm: tuple[float, float, float, float, float, float, float] = (150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0)
 
     # implicit: the K_p, K_v terms are the plant's joint-actuator PD controllers, which SAP
-    # integrates implicitly; the LeafSystem adds g(q). explicit: the LeafSystem computes the
-    # whole law and the plant holds it over each 1 ms step. The default gains need `implicit`:
+    # integrates implicitly; Drake's InverseDynamics adds g(q). explicit: a Python LeafSystem
+    # computes the whole law and the plant holds it over each step. The default gains need `implicit`
+    # (even at 1 ms):
     # dt * max eig(M^-1 K_v) reaches ~8 (> 2, unstable) in the Panda's mode where joints 1 and 3
     # align (theta_2 ~ 0), whose inertia is only link 2's.
     pd_implementation: Literal["implicit", "explicit"] = "implicit"
