@@ -283,8 +283,15 @@ def _box_on(a: np.ndarray, u: np.ndarray, s: tuple, t: tuple, z: tuple) -> tuple
 def box_signed_distance(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
     """Signed distance (m) from points p_S (..., 3) in a box's frame S to the box: negative inside."""
     q = np.abs(p_S) - half_size
-    outside = np.sqrt((np.maximum(q, 0.0) ** 2).sum(axis=-1))
-    return outside + np.minimum(q.max(axis=-1), 0.0)
+    m = np.maximum(q, 0.0)
+    outside = np.sqrt(m[..., 0] * m[..., 0] + m[..., 1] * m[..., 1] + m[..., 2] * m[..., 2])
+    return outside + np.minimum(_max3(q), 0.0)
+
+
+def _max3(q: np.ndarray) -> np.ndarray:
+    """q.max(axis=-1) for a last axis of 3, the same values (numpy's reductions over so short an axis
+    are slow: the IK screens every sphere against every nearby box at each evaluation)."""
+    return np.maximum(np.maximum(q[..., 0], q[..., 1]), q[..., 2])
 
 
 @dataclass
@@ -485,7 +492,7 @@ def box_normal(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
     normal of the nearest face, edge or corner; inside, of the nearest face)."""
     q = np.abs(p_S) - half_size
     n = p_S - np.clip(p_S, -half_size, half_size)  # outside: from the nearest box point
-    inside = q.max(axis=-1) <= 0.0
+    inside = _max3(q) <= 0.0
     rows = np.nonzero(inside)[0]
     axis = q[rows].argmax(axis=-1)
     n[rows] = 0.0
