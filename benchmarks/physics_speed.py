@@ -13,7 +13,6 @@ grasp stretch, contacts, object error), then the ratios and differences against 
 from __future__ import annotations
 
 import argparse
-import copy
 import time
 
 import pandas as pd
@@ -22,7 +21,7 @@ import yaml
 from mmtrack import analysis
 from mmtrack.closed_loop import simulate_closed_loop
 from mmtrack.plan import plan_offline
-from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict, set_path
+from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict, scenario_with
 from mmtrack.team import initial_configuration
 
 SETTINGS = ["reference:" + ",".join(f"{k}={v}" for k, v in REFERENCE_PHYSICS.items()), "default:"]
@@ -50,10 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     q0 = initial_configuration(base)
     rows = []
     for label, values in map(parse_setting, args.setting or SETTINGS):
-        d = copy.deepcopy(data)
-        for path, value in values.items():
-            set_path(d, path, value)
-        s = scenario_from_dict(d, source=args.scenario)
+        s = scenario_with(data, values, source=args.scenario)
         result = simulate_closed_loop(s, samples, until=args.until, q0=q0)
         t0 = time.perf_counter()
         e = analysis.judge(s, samples, result).execution

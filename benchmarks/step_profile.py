@@ -14,7 +14,6 @@ implicit bushing, weld) at their steps.
 from __future__ import annotations
 
 import argparse
-import copy
 import cProfile
 import pstats
 
@@ -22,7 +21,7 @@ import pandas as pd
 
 from mmtrack.closed_loop import simulate_closed_loop
 from mmtrack.plan import plan_offline
-from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict, set_path
+from mmtrack.scenario import REFERENCE_PHYSICS, read_yaml, scenario_from_dict, scenario_with
 from mmtrack.simulation import simulate_hold
 from mmtrack.team import initial_configuration
 
@@ -33,13 +32,6 @@ HOLDS = {
     "explicit bushing, 1 ms (reference)": REFERENCE_PHYSICS,
     "weld, 10 ms": {"team.grasp_model": "weld", "simulation.plant.time_step": 1e-2},
 }
-
-
-def variant(data: dict, values: dict, source: str):
-    d = copy.deepcopy(data)
-    for path, value in values.items():
-        set_path(d, path, value)
-    return scenario_from_dict(d, source=source)
 
 
 def _cum(stats: pstats.Stats, module: str) -> float:
@@ -76,13 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     base = scenario_from_dict(data, source=args.scenario)
     samples, q0 = plan_offline(base).samples(), initial_configuration(base)
     pd.set_option("display.width", 200)
-    rows = {name: profile_closed_loop(variant(data, v, args.scenario), samples, q0, args.until)
+    rows = {name: profile_closed_loop(scenario_with(data, v, args.scenario), samples, q0, args.until)
             for name, v in SETTINGS.items()}
     print("Closed loop: wall ms per simulated second, by part")
     print(pd.DataFrame(rows).T.to_string(float_format="{:.1f}".format))
     holds = []
     for name, values in HOLDS.items():
-        s = variant(data, values, args.scenario)
+        s = scenario_with(data, values, args.scenario)
         for collision in ("mesh", "none"):
             r = simulate_hold(s, args.hold, collision=collision, visual="none")
             holds.append({"grasp, step": name, "collision": collision, "rtf": r.real_time_factor,

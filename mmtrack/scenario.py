@@ -43,6 +43,7 @@ _STRICT = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=Fa
 DEFAULT_TIME_STEP = 1.0e-2  # s
 REFERENCE_PHYSICS = {"team.grasp_model": "bushing", "simulation.plant.time_step": 1.0e-3}
 
+
 class ScenarioError(ValueError):
     """Bad scenario input; `str()` is one line: `field: reason`."""
 
@@ -495,7 +496,8 @@ def read_yaml(path: str | Path, what: str = "scenario") -> Any:
 _SEGMENT = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+)\]")
 
 
-def _value_kind(value: Any) -> str:
+def value_kind(value: Any) -> str:
+    """A YAML value as an error message shows it: its type and (up to 60 characters of) its repr."""
     return "nothing" if value is None else f"{type(value).__name__} {value!r}"[:60]
 
 
@@ -509,7 +511,7 @@ def set_path(data: dict, path: str, value: Any, where: str = "") -> None:
         last = depth == len(segments) - 1
         if key is not None:
             if not isinstance(node, dict):
-                raise ScenarioError(where, f"{here} is not a mapping (it holds {_value_kind(node)})")
+                raise ScenarioError(where, f"{here} is not a mapping (it holds {value_kind(node)})")
             here = f"{here}.{key}" if here else key
             if last:
                 node[key] = value
@@ -524,6 +526,15 @@ def set_path(data: dict, path: str, value: Any, where: str = "") -> None:
             if last:
                 node[i] = value
             node = node[i]
+
+
+def scenario_with(data: dict, values: dict[str, Any], source: str = "scenario") -> Scenario:
+    """The scenario of the YAML mapping `data` with each dotted path of `values` set (`set_path`;
+    `data` itself is left as it is)."""
+    data = copy.deepcopy(data)
+    for path, value in values.items():
+        set_path(data, path, value)
+    return scenario_from_dict(data, source=source)
 
 
 def load_scenario(path: str | Path) -> Scenario:

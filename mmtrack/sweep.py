@@ -72,7 +72,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 import yaml
 
-from mmtrack.scenario import ScenarioError, read_yaml, scenario_from_dict, set_path
+from mmtrack.scenario import ScenarioError, read_yaml, scenario_from_dict, set_path, value_kind
 
 DEFAULT_TIMEOUT_S = 3600.0
 OUTPUT_TAIL_LINES = 20
@@ -129,7 +129,7 @@ def load_grid(grid: str | Path | Mapping, scenario: str | Path) -> Grid:
     scenario_from_dict(base, source=str(scenario))
     data = read_yaml(grid, "grid") if isinstance(grid, (str, Path)) else grid
     if not isinstance(data, Mapping):
-        raise ScenarioError("grid", f"must be a mapping with `product` and/or `cells`, got {_kind(data)}")
+        raise ScenarioError("grid", f"must be a mapping with `product` and/or `cells`, got {value_kind(data)}")
     for key in data:
         if key not in GRID_KEYS:
             raise ScenarioError(f"grid.{key}", f"unknown key (a grid has {', '.join(GRID_KEYS)})")
@@ -158,13 +158,13 @@ def _product(base: dict, product: Any) -> _Entries:
         return []
     if not isinstance(product, Mapping) or not product:
         raise ScenarioError("grid.product",
-                            f"must be a mapping of scenario paths to lists of values, got {_kind(product)}")
+                            f"must be a mapping of scenario paths to lists of values, got {value_kind(product)}")
     lists = {}
     for path, values in product.items():
         key = f"grid.product.{path}"
         _check_path(path, key)
         if not isinstance(values, list) or not values:
-            raise ScenarioError(key, f"must be a non-empty list of values, got {_kind(values)}")
+            raise ScenarioError(key, f"must be a non-empty list of values, got {value_kind(values)}")
         lists[path] = [_plain(v, f"{key}[{i}]") for i, v in enumerate(values)]
         for i, value in enumerate(lists[path]):
             here = f"{key}[{i}]"
@@ -177,12 +177,14 @@ def _explicit_cells(cells: Any) -> _Entries:
     if cells is None:
         return []
     if not isinstance(cells, list) or not cells:
-        raise ScenarioError("grid.cells", f"must be a non-empty list of {{path: value}} mappings, got {_kind(cells)}")
+        raise ScenarioError("grid.cells",
+                            f"must be a non-empty list of {{path: value}} mappings, got {value_kind(cells)}")
     out: _Entries = []
     for j, cell in enumerate(cells):
         where = f"grid.cells[{j}]"
         if not isinstance(cell, Mapping) or not cell:
-            raise ScenarioError(where, f"must be a non-empty mapping of scenario paths to values, got {_kind(cell)}")
+            raise ScenarioError(where,
+                                f"must be a non-empty mapping of scenario paths to values, got {value_kind(cell)}")
         for path in cell:
             _check_path(path, f"{where}.{path}")
         out.append((where, lambda p, _, where=where: f"{where}.{p}",
@@ -226,7 +228,7 @@ def _run_options(run: Any) -> RunOptions:
     if run is None:
         return RunOptions()
     if not isinstance(run, Mapping):
-        raise ScenarioError("grid.run", f"must be a mapping of run options, got {_kind(run)}")
+        raise ScenarioError("grid.run", f"must be a mapping of run options, got {value_kind(run)}")
     names = [f.name for f in fields(RunOptions)]
     for key in run:
         if key not in names:
@@ -249,10 +251,6 @@ def _timeout(value: Any) -> float:
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _kind(value: Any) -> str:
-    return "nothing" if value is None else f"{type(value).__name__} {value!r}"[:60]
 
 
 def cell_name(params: Mapping[str, Any]) -> str:

@@ -13,7 +13,7 @@ from mmtrack.cli import main
 from mmtrack.closed_loop import IKPipeline, simulate_closed_loop
 from mmtrack.plan import plan_offline
 from mmtrack.analysis import is_success, judge
-from mmtrack.scenario import DEFAULT_TIME_STEP, REFERENCE_PHYSICS, scenario_from_dict, set_path
+from mmtrack.scenario import DEFAULT_TIME_STEP, REFERENCE_PHYSICS, scenario_with
 from mmtrack.team import initial_configuration
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -118,10 +118,7 @@ def test_fast_default_physics_agrees_with_the_reference(quick, quick_plan):
     """The implicit bushing at 10 ms against Drake's explicit bushing at 1 ms (REFERENCE_PHYSICS)
     on the quick.yaml closed loop: same verdict, robustness within 0.02, obstacle and self
     distances within 5 mm, grasp stretch within 1 mm (the tolerances of issue 15)."""
-    data = yaml.safe_load((DATA / "quick.yaml").read_text())
-    for path, value in REFERENCE_PHYSICS.items():
-        set_path(data, path, value)
-    reference = scenario_from_dict(data)
+    reference = scenario_with(yaml.safe_load((DATA / "quick.yaml").read_text()), REFERENCE_PHYSICS)
     assert quick.team.grasp_model == "implicit_bushing" and quick.simulation.plant.time_step == DEFAULT_TIME_STEP
     samples = quick_plan.samples()
     fast, ref = (judge(s, samples, simulate_closed_loop(s, samples)).execution for s in (quick, reference))
