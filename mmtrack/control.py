@@ -155,7 +155,7 @@ class PdGravityController(Diagram):
             builder.ExportInput(g.get_input_port_estimated_state(), "state")
             builder.ExportOutput(to_actuators.get_output_port(), "actuation")
         else:
-            leaf = builder.AddSystem(_PdGravityLeaf(self))
+            leaf = builder.AddSystem(_PdGravityLeaf(self, plant))
             builder.Connect(q_des.get_output_port(), leaf.q_des_port)
             builder.ExportInput(leaf.state_port, "state")
             builder.ExportOutput(leaf.actuation_port, "actuation")
@@ -182,13 +182,17 @@ class PdGravityController(Diagram):
             tau += self._object_weight_torques()[self._v_idx]
         return tau
 
-    def gravity_actuation(self, x: np.ndarray) -> np.ndarray:
-        """The actuation vector the implicit form outputs at plant state x: g(q) (and the
-        feed-forward), by actuator index."""
-        self._plant.SetPositionsAndVelocities(self._context, x)
-        tau = gravity_torques(self._plant, self._context, self._v_idx)
-        if self._feedforward:
-            tau += self._object_weight_torques()[self._v_idx]
+    def actuation(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
+        """The `actuation` output at plant state x and targets q_des (10 N,), by actuator index:
+        g(q) (and the feed-forward) in the implicit form, whose PD terms the plant adds; the whole
+        law in the explicit form."""
+        if self.implicit:
+            self._plant.SetPositionsAndVelocities(self._context, x)
+            tau = gravity_torques(self._plant, self._context, self._v_idx)
+            if self._feedforward:
+                tau += self._object_weight_torques()[self._v_idx]
+        else:
+            tau = self.torques(x, q_des)
         u = np.zeros(self._plant.num_actuators())
         u[self._u_idx] = tau
         return u
@@ -207,24 +211,15 @@ class PdGravityController(Diagram):
 
 
 class _PdGravityLeaf(LeafSystem):
-    """The Python form of `PdGravityController`'s actuation: the whole law (explicit) or g(q) plus
-    the object-weight feed-forward (implicit)."""
+    """The Python form of `PdGravityController`'s actuation (`PdGravityController.actuation`)."""
 
-    def __init__(self, law: PdGravityController):
+    def __init__(self, law: PdGravityController, plant: MultibodyPlant):
         super().__init__()
-        plant = law._plant
         self._law = law
         self.state_port = self.DeclareVectorInputPort("state", BasicVector(plant.num_multibody_states()))
-        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(law._q_idx)))
+        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(law.kp)))
         self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(plant.num_actuators()),
                                                            self._calc)
 
     def _calc(self, context, output) -> None:
-        x = self.state_port.Eval(context)
-        law = self._law
-        if law.implicit:
-            output.SetFromVector(law.gravity_actuation(x))
-            return
-        u = np.zeros(law._plant.num_actuators())
-        u[law._u_idx] = law.torques(x, self.q_des_port.Eval(context))
-        output.SetFromVector(u)
+        output.SetFromVector(self._law.actuation(self.state_port.Eval(context), self.q_des_port.Eval(context)))

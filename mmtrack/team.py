@@ -304,8 +304,9 @@ def _build(builder: DiagramBuilder, scenario: Scenario, collision: Collision, vi
         for i, hand in enumerate(hands):
             plant.AddWeldConstraint(hand, RigidTransform(), obj, X_OG[i])
     elif physical and scenario.team.grasp_model == "implicit_bushing":
+        legs = bushing_legs(scenario.team.bushing)
         for i, hand in enumerate(hands):
-            for leg in bushing_legs(scenario.team.bushing):
+            for leg in legs:
                 plant.AddDistanceConstraint(hand, leg.p_EP, obj, X_OG[i] @ leg.p_GQ, leg.length, leg.stiffness,
                                             leg.damping)
     else:

@@ -146,7 +146,7 @@ def test_station_controller_outputs_the_laws_gravity_term_and_targets(quick):
         x = x0 + rng.normal(0.0, 0.3, x0.shape)
         plant.SetPositionsAndVelocities(pc, x)
         u = controller.actuation_port.Eval(cc)
-        np.testing.assert_allclose(u, controller.gravity_actuation(x), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(u, controller.actuation(x, np.zeros(len(controller.kp))), rtol=0, atol=1e-9)
         assert np.abs(u).max() > 1.0
     q_des = np.arange(10.0 * quick.team.n_robots)
     station.GetInputPort("q_des").FixValue(ctx, q_des)
