@@ -553,6 +553,29 @@ WELD_MAX_STEP = 1.0e-2  # s
 IMPLICIT_BUSHING_MAX_STEP = 2.0e-2  # s
 
 
+# The implicit bushing's two rings of legs (m; mmtrack.team.bushing_legs). With two distinct rings a_1 < a_2
+# the four gains fix each ring's leg stiffness and damping, nonnegative while each rotational /
+# translational ratio lies between a_1^2 and a_2^2 (m^2).
+IMPLICIT_BUSHING_RINGS = (0.05, 0.2)
+
+
+def implicit_bushing_gains(b: BushingSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Leg stiffness (N/m) and damping (N*s/m) of each ring of `IMPLICIT_BUSHING_RINGS` that give the
+    bushing's gains (see `mmtrack.team.bushing_legs`); a ScenarioError at `team.bushing` if they cannot."""
+    a1, a2 = IMPLICIT_BUSHING_RINGS
+    A = np.array([[2.0, 2.0], [2 * a1**2, 2 * a2**2]])
+    k = np.linalg.solve(A, [b.translational_stiffness, b.rotational_stiffness])
+    c = np.linalg.solve(A, [b.translational_damping, b.rotational_damping])
+    for name, ok, num, den in (("stiffness", np.all(k > 0), b.rotational_stiffness, b.translational_stiffness),
+                               ("damping", np.all(c >= 0), b.rotational_damping, b.translational_damping)):
+        if not ok:
+            ratio = f"{num / den:.3g} m^2" if den > 0 else "unbounded"
+            raise ScenarioError("team.bushing", f"rotational / translational {name} {ratio} must lie in "
+                                f"[{a1**2:g}, {a2**2:g}] m^2 for grasp_model implicit_bushing (its legs' rings at "
+                                f"{a1:g} and {a2:g} m); grasp_model bushing takes any gains")
+    return k, c
+
+
 def max_time_step(team: TeamSpec) -> float:
     """The largest stable discrete step (s) for the team's grasp: for the bushing, the measured
     BUSHING_MAX_STEP scaled as explicit springs (1 / sqrt(k)) and dampers (1 / c) from the defaults."""
@@ -588,6 +611,8 @@ def check_world(s: Scenario) -> None:
     if p0[2] - 0.5 * s.object.size[2] < 0.0:
         raise ScenarioError("object.start",
                             f"the object's bottom (z = {p0[2] - 0.5 * s.object.size[2]:.3g} m) is below the floor")
+    if s.team.grasp_model == "implicit_bushing":
+        implicit_bushing_gains(s.team.bushing)
     dt, dt_max = s.simulation.plant.time_step, max_time_step(s.team)
     if dt > dt_max:
         raise ScenarioError("simulation.plant.time_step", f"{dt:g} s exceeds {dt_max:.3g} s, the largest step the "

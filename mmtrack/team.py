@@ -49,7 +49,14 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack import formation
 from mmtrack.control import gains
 from mmtrack.panda import ARM_JOINTS, Q_READY, Collision, Visual, add_panda
-from mmtrack.scenario import BushingSpec, Obstacle, Scenario, ScenarioError
+from mmtrack.scenario import (
+    IMPLICIT_BUSHING_RINGS,
+    BushingSpec,
+    Obstacle,
+    Scenario,
+    ScenarioError,
+    implicit_bushing_gains,
+)
 
 # The TCP orientation in the arm's base frame at Q_READY: x forward, z down (checked in tests).
 R_BE_READY = RotationMatrix(np.diag([1.0, -1.0, -1.0]))
@@ -193,27 +200,22 @@ class BushingLeg:
 
 
 LEG_LENGTH = 0.05  # m
-LEG_OFFSETS = (0.05, 0.2)  # m: the two rings of legs (any two distinct values solve for the gains)
 
 
 def bushing_legs(b: BushingSpec) -> list[BushingLeg]:
     """The bushing's gains as 12 compliant distance constraints, which SAP treats implicitly (the
     explicit `LinearBushingRollPitchYaw` bounds the plant step by its spring and damper rates).
     For each axis pair (j, m) of (x, y), (y, z), (z, x): two legs along e_j at +-a e_m, in two rings
-    a_1, a_2. To first order in the deflection each pair gives translation along e_j and rotation
-    about e_m x e_j, with no coupling by symmetry: stiffness diag(2 (k_1 + k_2) I, 2 (k_1 a_1^2 +
-    k_2 a_2^2) I) (translation, rotation), the same for damping; the bushing's four gains fix
-    (k_1, k_2) and (c_1, c_2)."""
-    (a1, a2), L = LEG_OFFSETS, LEG_LENGTH
-    A = np.array([[2.0, 2.0], [2 * a1**2, 2 * a2**2]])
-    k = np.linalg.solve(A, [b.translational_stiffness, b.rotational_stiffness])
-    c = np.linalg.solve(A, [b.translational_damping, b.rotational_damping])
-    if np.any(k <= 0) or np.any(c < 0):
-        raise ValueError(f"team.bushing: the gains {b} cannot be met by legs at {LEG_OFFSETS} m")
+    a_1, a_2 (`scenario.IMPLICIT_BUSHING_RINGS`). To first order in the deflection each pair gives
+    translation along e_j and rotation about e_m x e_j, with no coupling by symmetry: stiffness
+    diag(2 (k_1 + k_2) I, 2 (k_1 a_1^2 + k_2 a_2^2) I) (translation, rotation), the same for damping;
+    the bushing's four gains fix (k_1, k_2) and (c_1, c_2) (`scenario.implicit_bushing_gains`)."""
+    k, c = implicit_bushing_gains(b)
+    L = LEG_LENGTH
     legs, I3 = [], np.eye(3)
     for j in range(3):
         u, e_m = I3[j], I3[(j + 1) % 3]
-        for ring, a in enumerate(LEG_OFFSETS):
+        for ring, a in enumerate(IMPLICIT_BUSHING_RINGS):
             for sign in (1.0, -1.0):
                 d = sign * a * e_m
                 legs.append(BushingLeg(d - 0.5 * L * u, d + 0.5 * L * u, L, float(k[ring]), float(c[ring])))

@@ -138,6 +138,8 @@ SLIPPED = [
     ("nan mass", _edit(["object", "mass"], float("nan")), "object.mass", "finite"),
     ("time step too large", _edit(["simulation"], {"plant": {"time_step": 5.0}}), "simulation.plant.time_step",
      "exceeds 0.02 s"),
+    ("implicit bushing gains its legs cannot meet", _edit(["team", "bushing"], {"rotational_damping": 0.0}),
+     "team.bushing", "rotational / translational damping 0 m^2 must lie in [0.0025, 0.04] m^2"),
     ("the explicit bushing needs small steps",
      _edit(["team", "grasp_model"], "bushing") | {"simulation": {"plant": {"time_step": 0.002}}},
      "simulation.plant.time_step", "exceeds 0.0015 s"),
