@@ -10,7 +10,12 @@ phi = k exp(4 alpha d_safe^2 - alpha (d + d_safe)^2). So phi(d_safe) = k, phi is
 decreasing for every d > -d_safe (its gradient always pushes a pair apart, hardest at
 contact, and still for penetrations up to d_safe), and it decays super-exponentially for far
 pairs. Without a decreasing w the plain Gaussian would pull pairs closer than d_safe inwards.
-Pairs farther than `Potential.cutoff` (phi < 1e-4 k there) are dropped by a numpy screening.
+Pairs farther than `Potential.cutoff` c (phi < 1e-4 k there) are dropped by a numpy screening, and
+the IK sums phi less its tangent at c (`Potential.truncated`), which is zero with zero slope at c: a
+pair crossing the cutoff changes neither the cost nor its gradient. (The plain phi made the cost jump
+by 1e-4 k at every crossing; near convergence SNOPT's line search then stalled on the jumps, up to 60
+evaluations in a 10-iteration solve.) The change is at most phi(c) (1 + 2 alpha (c + d_safe)^2) for
+d >= -d_safe (2.4e-3 k at the defaults, where phi(0) = 7 k); the peak moves by microns.
 
 Representation (Drake's AutoDiff signed distances exist only for pairs with a sphere): the
 robot side is spheres, the obstacles are boxes.
@@ -58,7 +63,6 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
-from scipy.spatial.distance import cdist
 
 from mmtrack.team import Team
 
@@ -93,6 +97,16 @@ class Potential:
     def weight_of(self, d: np.ndarray) -> np.ndarray:
         """The distance weight w(d)."""
         return self.weight * np.exp(-4.0 * self.alpha * self.d_safe * (np.asarray(d, float) - self.d_safe))
+
+    def truncated(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """phi(d) - phi(c) - phi'(c) (d - c) below the cutoff c, 0 beyond, and its slope: the terms the IK
+        sums (C^1 at c, so the screening does not change the cost)."""
+        d = np.asarray(d, float)
+        c = self.cutoff
+        phi, dphi = self(d)
+        (phi_c,), (dphi_c,) = self(np.array([c]))
+        below = d < c
+        return np.where(below, phi - phi_c - dphi_c * (d - c), 0.0), np.where(below, dphi - dphi_c, 0.0)
 
     @property
     def cutoff(self) -> float:
@@ -180,7 +194,11 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
     robot_of = {int(r.model): r.index for r in team.robots}
     links, hand, object_box = [], [], None
     body_of = {}
-    for gid in inspector.GetGeometryIds(GeometrySet(inspector.GetAllGeometryIds()), Role.kProximity):
+    # In registration order: GetGeometryIds returns a set, whose order follows the ids' values, which
+    # depend on how many geometries the process registered before (the pair order, and so the sums'
+    # rounding, would differ between teams built in one process).
+    proximity = inspector.GetGeometryIds(GeometrySet(inspector.GetAllGeometryIds()), Role.kProximity)
+    for gid in sorted(proximity, key=lambda g: g.get_value()):
         frame = inspector.GetFrameId(gid)
         body = None if frame == inspector.world_frame_id() else plant.GetBodyFromFrameId(frame)
         body_of[gid] = body
@@ -332,6 +350,37 @@ class _Screen:
         )
 
 
+# m: a solve's candidate pairs are those within the cutoffs plus this margin (see `PairCache`).
+PAIR_MARGIN = 0.1
+
+
+@dataclass
+class PairCache:
+    """One IK solve's candidate pairs: those within the potentials' cutoffs plus `margin` m where they
+    were last screened. A pair's distance changes by at most the displacements of its two sides, so
+    while no sphere centre and no corner of the object box has moved more than margin / 2 since, every
+    pair within the cutoffs is a candidate and the terms are those of the full screening, to the bit;
+    beyond that (or with other terms active) the next evaluation screens all pairs again."""
+
+    margin: float = PAIR_MARGIN
+    candidates: _Screen | None = None
+    centres: np.ndarray | None = None  # (n, 3) sphere centres at the screening, m
+    corners: np.ndarray | None = None  # (8, 3) object box corners, m
+    terms: tuple[bool, bool] | None = None  # (obstacles, self_pairs) screened for
+    screenings: int = 0
+
+    def holds(self, centres: np.ndarray, corners: np.ndarray, terms: tuple[bool, bool]) -> bool:
+        """Whether the candidates cover every pair within the cutoffs at these centres and corners."""
+        if self.candidates is None or terms != self.terms:
+            return False
+        moved = max(_norm(centres - self.centres).max(), _norm(corners - self.corners).max())
+        return bool(moved <= 0.5 * self.margin)
+
+    def store(self, candidates: _Screen, centres: np.ndarray, corners: np.ndarray, terms: tuple[bool, bool]) -> None:
+        self.candidates, self.centres, self.corners, self.terms = candidates, centres.copy(), corners, terms
+        self.screenings += 1
+
+
 class _Distances:
     """Common part of both routes: numpy screening on the double plant, and the sums of phi."""
 
@@ -350,41 +399,58 @@ class _Distances:
         self._object_slot = self._slot[-1]
         box = g.self_b == len(g.gids) - 1
         self._ss = a, b = g.self_a[~box], g.self_b[~box]  # sphere-sphere self pairs
-        self._ss_flat = a * len(g.gids) + b  # their entries in the flattened centre-distance matrix
         self._ss_radii = g.radius[a] + g.radius[b]
         self._sb = g.self_a[box]  # spheres vs the object box
-        # Obstacle boxes: world-aligned bounding boxes, and p_S = R_SW p_W - p_WS_S as one product.
+        # Obstacle boxes: world-aligned bounding boxes, and p_S = R_SW p_W - p_WS_S.
         e = np.einsum("mij,mj->mi", np.abs(g.R_WS), g.half_size)
         self._obs_lo, self._obs_hi = g.p_WS - e, g.p_WS + e
         self._R_SW = np.ascontiguousarray(g.R_WS.transpose(0, 2, 1))
         self._p_WS_S = np.einsum("mji,mj->mi", g.R_WS, g.p_WS)
         self._r_max = float(g.radius[g.obstacle_a].max())
+        self._corners_O = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * g.object_half_size
         self._X = np.zeros((len(self._bodies), 3, 4))  # body poses X_WF at the last screening
         self._c = np.zeros((len(g.gids), 3))  # sphere centres (and the object box's) in W, likewise
+
+    def _place(self, q: np.ndarray) -> None:
+        """The body poses X_WF and the sphere centres in W at q."""
+        g = self.geometry
+        self.plant.SetPositions(self.ctx, q)
+        poses = self._poses.Eval(self.ctx)
+        self._X = X = np.array([poses[k].GetAsMatrix34() for k in self._body_index])
+        Xg = X[self._slot]
+        self._c = (Xg[:, :, :3] @ g.p_FC[:, :, None])[:, :, 0] + Xg[:, :, 3]
+
+    def _object_corners(self) -> np.ndarray:
+        """The object box's 8 corners (8, 3) in W at the last placement."""
+        X_WO = self._X[self._object_slot]
+        return _rotate(X_WO[:, :3], self._corners_O) + X_WO[:, 3]
+
+    def _object_frame(self, spheres: np.ndarray) -> np.ndarray:
+        """Centres of `spheres` in the object frame (k, 3), R_OW (p_WC - p_WO)."""
+        X_WO = self._X[self._object_slot]
+        return _rotate(X_WO[:, :3].T, self._c[spheres] - X_WO[:, 3])
 
     def screen(self, q: np.ndarray, obstacle_distance: float, self_distance: float) -> _Screen:
         """Exact signed distances of every pair in numpy at q (sphere-sphere, sphere-box), keeping
         the obstacle pairs within `obstacle_distance` and the self pairs within `self_distance` (m).
         Obstacle boxes farther than both that and `OBSTACLE_REPORT_DISTANCE` from every sphere
         (a bounding-box test) are not evaluated."""
-        g = self.geometry
-        self.plant.SetPositions(self.ctx, q)
-        poses = self._poses.Eval(self.ctx)
-        self._X = X = np.array([poses[k].GetAsMatrix34() for k in self._body_index])
-        Xg = X[self._slot]
-        self._c = c = (Xg[:, :, :3] @ g.p_FC[:, :, None])[:, :, 0] + Xg[:, :, 3]
+        self._place(q)
+        return self._screen(obstacle_distance, self_distance)
+
+    def _screen(self, obstacle_distance: float, self_distance: float) -> _Screen:
+        g, c = self.geometry, self._c
         a, b = self._ss
-        d_ss = cdist(c, c).ravel()[self._ss_flat] - self._ss_radii
-        X_WO = X[self._object_slot]
+        d_ss = _norm(c[a] - c[b]) - self._ss_radii
         s = self._sb
-        p_O = (c[s] - X_WO[:, 3]) @ X_WO[:, :3]
+        p_O = self._object_frame(s)
         d_sb = box_signed_distance(p_O, g.object_half_size) - g.radius[s]
         oa = g.obstacle_a
         co = c[oa]
         gap = np.maximum(np.maximum(self._obs_lo - co.max(axis=0), co.min(axis=0) - self._obs_hi), 0.0)
         reach = max(obstacle_distance, OBSTACLE_REPORT_DISTANCE)
         near = np.nonzero(np.sqrt((gap * gap).sum(axis=1)) - self._r_max < reach)[0]
-        p_S = (co @ self._R_SW[near].reshape(-1, 3).T - self._p_WS_S[near].ravel()).reshape(len(oa), len(near), 3)
+        p_S = _rotate(self._R_SW[near][None], co[:, None]) - self._p_WS_S[near][None]  # (spheres, boxes, 3)
         d_obs = box_signed_distance(p_S, g.half_size[near][None]) - g.radius[oa][:, None]
         i, j = np.nonzero(d_obs < obstacle_distance)
         kss, ksb = d_ss < self_distance, d_sb < self_distance
@@ -398,18 +464,45 @@ class _Distances:
             p_O[ksb],
         )
 
-    def _screen_for(self, q: np.ndarray, obstacles: bool, self_pairs: bool) -> _Screen:
-        return self.screen(
-            q,
-            self.potential.cutoff if obstacles else -math.inf,
-            self.self_potential.cutoff if self_pairs else -math.inf,
+    def _screen_pairs(self, candidates: _Screen, obstacle_distance: float, self_distance: float) -> _Screen:
+        """`_screen` over the candidate pairs only, at the last placement: the same formulas, so the same
+        values; the minima are over the candidates."""
+        g, c = self.geometry, self._c
+        (i, m, _), (a, b, _), (s, _) = candidates.obstacle, candidates.spheres, candidates.object_box
+        d_ss = _norm(c[a] - c[b]) - (g.radius[a] + g.radius[b])
+        p_O = self._object_frame(s)
+        d_sb = box_signed_distance(p_O, g.object_half_size) - g.radius[s]
+        p_S = _rotate(self._R_SW[m], c[i]) - self._p_WS_S[m]
+        d_obs = box_signed_distance(p_S, g.half_size[m]) - g.radius[i]
+        ko, kss, ksb = d_obs < obstacle_distance, d_ss < self_distance, d_sb < self_distance
+        return _Screen(
+            (i[ko], m[ko], d_obs[ko]),
+            (a[kss], b[kss], d_ss[kss]),
+            (s[ksb], d_sb[ksb]),
+            float(d_obs.min(initial=math.inf)),
+            float(min(d_ss.min(initial=math.inf), d_sb.min(initial=math.inf))),
+            p_S[ko],
+            p_O[ksb],
         )
+
+    def _screen_for(self, q: np.ndarray, obstacles: bool, self_pairs: bool, cache: PairCache | None) -> _Screen:
+        """The pairs within the potentials' cutoffs at q (obstacle pairs if `obstacles`, self pairs if
+        `self_pairs`), from the cache's candidates while they hold."""
+        o = self.potential.cutoff if obstacles else -math.inf
+        d = self.self_potential.cutoff if self_pairs else -math.inf
+        self._place(q)
+        if cache is None:
+            return self._screen(o, d)
+        corners = self._object_corners()
+        if not cache.holds(self._c, corners, (obstacles, self_pairs)):
+            cache.store(self._screen(o + cache.margin, d + cache.margin), self._c, corners, (obstacles, self_pairs))
+        return self._screen_pairs(cache.candidates, o, d)
 
     def _sum(self, d: np.ndarray, n_obstacle: int, grads: np.ndarray, s: _Screen) -> DistanceTerms:
         """d: pair distances, obstacle pairs first; grads: (n_pairs, nx) gradients of each d."""
         out = []
         for potential, rows in ((self.potential, slice(0, n_obstacle)), (self.self_potential, slice(n_obstacle, None))):
-            phi, dphi = potential(d[rows])
+            phi, dphi = potential.truncated(d[rows])
             out.append((float(phi.sum()), dphi @ grads[rows]))
         return DistanceTerms(out[0][0], out[0][1], out[1][0], out[1][1], s.min_obstacle, s.min_self, len(d))
 
@@ -421,10 +514,11 @@ class AnalyticDistances(_Distances):
     distances and normals have closed forms, evaluated for all pairs at once in numpy; a test
     checks them against Drake's double-valued query (`ComputeSignedDistancePairClosestPoints`)."""
 
-    def pairs(self, q: np.ndarray, obstacles: bool, self_pairs: bool) -> tuple[_Screen, np.ndarray]:
+    def pairs(self, q: np.ndarray, obstacles: bool, self_pairs: bool,
+              cache: PairCache | None = None) -> tuple[_Screen, np.ndarray]:
         """The screened pairs at q and their unit normals n (k, 3) in W, from side B to side A (the sphere)."""
         g = self.geometry
-        s = self._screen_for(q, obstacles, self_pairs)
+        s = self._screen_for(q, obstacles, self_pairs, cache)
         c, R_WO = self._c, self._X[self._object_slot][:, :3]
         (_, m, _), (a, b, _) = s.obstacle, s.spheres
         n_o = np.einsum("kij,kj->ki", g.R_WS[m], box_normal(s.obstacle_p_S, g.half_size[m]))
@@ -433,8 +527,10 @@ class AnalyticDistances(_Distances):
         n_sb = box_normal(s.object_p_O, g.object_half_size) @ R_WO.T
         return s, np.concatenate([n_o, n_ss, n_sb])
 
-    def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool) -> DistanceTerms:
-        s, n = self.pairs(q, obstacles, self_pairs)
+    def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool,
+                 cache: PairCache | None = None) -> DistanceTerms:
+        """The collision terms at q (dq_dx: the plant positions' Jacobian wrt x); `cache`: see `PairCache`."""
+        s, n = self.pairs(q, obstacles, self_pairs, cache)
         (i, _, d_o), (a, b, d_ss), (k, d_sb) = s.obstacle, s.spheres, s.object_box
         sphere = np.concatenate([i, a, k])  # side A of every pair: a sphere
         slot_b = np.concatenate([np.full(len(i), -1), self._slot[b], np.full(len(k), self._object_slot)])
@@ -477,9 +573,10 @@ class AutoDiffDistances(_Distances):
         self.ctx_ad = self.plant_ad.GetMyMutableContextFromRoot(self._root)
         self.sg_ctx_ad = self.sg_ad.GetMyContextFromRoot(self._root)
 
-    def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool) -> DistanceTerms:
+    def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool,
+                 cache: PairCache | None = None) -> DistanceTerms:
         nx = dq_dx.shape[1]
-        s = self._screen_for(q, obstacles, self_pairs)  # screened on the double plant
+        s = self._screen_for(q, obstacles, self_pairs, cache)  # screened on the double plant
         self.plant_ad.SetPositions(self.ctx_ad, InitializeAutoDiff(q, dq_dx).ravel())
         query = self.sg_ad.get_query_output_port().Eval(self.sg_ctx_ad)
         dist = [query.ComputeSignedDistancePairClosestPoints(a, b).distance for a, b in s.gid_pairs(self.geometry)]
@@ -498,6 +595,18 @@ def box_normal(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
     n[rows] = 0.0
     n[rows, axis] = np.where(p_S[rows, axis] >= 0.0, 1.0, -1.0)
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R v for matrices R (..., 3, 3) and vectors v (..., 3), broadcast, in elementwise products: unlike
+    a matrix product, each row's value does not depend on the other rows (a screening over candidate
+    pairs gives the full screening's values to the bit)."""
+    return R[..., 0] * v[..., 0, None] + R[..., 1] * v[..., 1, None] + R[..., 2] * v[..., 2, None]
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Row norms of v (..., 3), elementwise (see `_rotate`)."""
+    return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

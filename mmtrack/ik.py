@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 from typing import Literal
 
@@ -56,6 +56,7 @@ from mmtrack.collision import (
     AnalyticDistances,
     AutoDiffDistances,
     IKGeometry,
+    PairCache,
     Potential,
     base_sphere_radius,
     prepare_ik_geometry,
@@ -241,6 +242,7 @@ class _Solve:
     obstacles: bool  # robot-obstacle term active (selective activation)
     self_pairs: bool  # self-collision term active
     evaluations: int = 0  # kinematics evaluations
+    pairs: PairCache = field(default_factory=PairCache)  # the collision pairs screened once, not per evaluation
     x: np.ndarray | None = None  # where `kinematics` was evaluated
     kinematics: dict | None = None
 
@@ -324,8 +326,8 @@ class OnlineIK:
             s.evaluations += 1
         e = s.kinematics
         if collision and "terms" not in e:
-            on = s.obstacles or s.self_pairs
-            e["terms"] = self.routes[s.route].evaluate(e["q"], e["dq_dx"], s.obstacles, s.self_pairs) if on else None
+            route, on = self.routes[s.route], s.obstacles or s.self_pairs
+            e["terms"] = route.evaluate(e["q"], e["dq_dx"], s.obstacles, s.self_pairs, s.pairs) if on else None
         return e
 
     def _kinematics(self, x: np.ndarray, x_od: np.ndarray) -> dict:

@@ -9,7 +9,7 @@ import yaml
 
 from pydrake.math import RollPitchYaw
 
-from mmtrack.collision import Potential
+from mmtrack.collision import PairCache, Potential
 from mmtrack.ik import OnlineIK, run_references, straight_references
 from mmtrack.scenario import scenario_from_dict
 
@@ -39,6 +39,16 @@ def test_potential_shape():
     h = 1e-7
     assert np.allclose(dphi, (pot(d + h)[0] - pot(d - h)[0]) / (2 * h), rtol=1e-5)
     assert np.allclose(phi, pot.weight_of(d) * np.exp(-pot.alpha * (d - pot.d_safe) ** 2))
+    # What the IK sums: phi less its tangent at the cutoff, zero with zero slope there (the screening
+    # changes nothing), within phi(c) (1 + 2 alpha (c + d_safe)^2) of phi for d >= -d_safe (2.4e-3 k
+    # here, where phi is 7 k at contact), decreasing up to the cutoff.
+    c = pot.cutoff
+    phi_t, dphi_t = pot.truncated(np.array([c - 1e-9, c, c + 1e-3]))
+    assert np.allclose(phi_t, 0.0, atol=1e-12) and np.allclose(dphi_t, 0.0, atol=1e-9)
+    phi_t, dphi_t = pot.truncated(d)
+    bound = pot(np.array([c]))[0][0] * (1 + 2 * pot.alpha * (c + pot.d_safe) ** 2)
+    assert bound < 2.5e-3 and np.all(np.abs(phi_t - phi) <= bound) and np.all(dphi_t[d < c] < 0)
+    assert np.allclose(dphi_t, (pot.truncated(d + h)[0] - pot.truncated(d - h)[0]) / (2 * h), rtol=1e-5, atol=1e-9)
 
 
 def test_passage_keeps_clear_and_grasped(passage_run):
@@ -99,6 +109,41 @@ def test_analytic_distances_are_drakes_query(ik, passage_run):
             assert np.allclose(sign * r.nhat_BA_W, n_k, atol=1e-9)
             checked["penetrating" if d_k < 0 else "apart"] += 1
     assert checked["apart"] > 5 and checked["penetrating"] >= 2
+
+
+def test_pair_cache_gives_the_full_screenings_terms(ik, passage_run):
+    """Terms from a solve's candidate pairs equal those of screening every pair, to the bit, at points
+    near the screening and beyond its margin (where it screens again)."""
+    refs, records = passage_run
+    route, L = ik.routes["analytic"], ik.layout
+    rec = max(records, key=lambda r: r.cost_collision)
+    x0 = L.join(rec.q_des, rec.p_WO, rec.rpy_WO)
+    rng = np.random.default_rng(3)
+    cache = PairCache()
+    for scale in (0.0, 1e-3, 1e-2, 2e-2, 0.1, 1e-2, 0.0):
+        q, dq_dx = L.plant_positions(x0 + scale * rng.normal(size=L.nx))
+        a, b = route.evaluate(q, dq_dx, True, True, cache), route.evaluate(q, dq_dx, True, True)
+        assert a.n_pairs == b.n_pairs > 0 and a.cost_obstacle == b.cost_obstacle > 0 and a.cost_self == b.cost_self
+        assert np.array_equal(a.grad_obstacle, b.grad_obstacle) and np.array_equal(a.grad_self, b.grad_self)
+    assert 2 <= cache.screenings < 7  # screened again beyond the margin, not at every evaluation
+
+
+def test_teams_built_in_one_process_solve_alike(ik, quick, passage_run):
+    """A second IK in the same process (its geometry ids are higher) gives the same answers to the bit:
+    the collision pairs are in registration order, not in the order of the ids' values."""
+    refs, records = passage_run
+
+    def names(o: OnlineIK) -> list[str]:
+        inspector = o.ik_team.team.scene_graph.model_inspector()
+        return [inspector.GetName(g) for g in o.ik_team.geometry.gids]
+
+    others = [OnlineIK(quick) for _ in range(2)]  # (with unsorted ids the order changed at the third team)
+    assert names(others[0]) == names(others[1]) == names(ik)
+    other = others[-1]
+    k = next(k for k in range(1, len(records)) if records[k].collision_active)
+    for j in (k, k + 1, k + 2):
+        a = other.solve(refs.t[j], refs.p_WO[j], refs.b[j], refs.yaw[j], records[j - 1].q_des)
+        assert np.array_equal(a.q_des, records[j].q_des)
 
 
 def test_same_solves_anywhere_in_the_world(ik, quick, passage_run):
