@@ -261,6 +261,10 @@ def footprint_summary(plan: FootprintPlan) -> dict:
         "max_base_step_m": r.max_base_step_m,
         "max_base_grasp_distance_m": r.max_grasp_distance_m,
         "min_base_object_distance_m": r.min_object_distance_m,
+        # Between the knots the bases move in straight lines, which only the knots' rows keep clear:
+        # negative where a segment cuts an obstacle's polygon (the IK's collision cost then keeps the
+        # bases off their plan, or fails to).
+        "min_base_path_clearance_m": r.min_true_clearance_m,
     }
 
 

@@ -42,6 +42,7 @@ class PlanFigures:
     max_base_step_m: float
     max_base_grasp_distance_m: float
     min_base_object_distance_m: float
+    min_base_path_clearance_m: float
     replans: list[dict]
 
     @classmethod
@@ -49,7 +50,7 @@ class PlanFigures:
         obj, fp = plan.object, plan.footprint.report
         return cls(scenario.name, obj.seed, obj.robustness.value, obj.maps2.time_s, obj.maps2.iterations,
                    fp.total_time_s, fp.min_superellipse_margin, fp.min_base_distance_m, fp.max_base_step_m,
-                   fp.max_grasp_distance_m, fp.min_object_distance_m, list(plan.replans))
+                   fp.max_grasp_distance_m, fp.min_object_distance_m, fp.min_true_clearance_m, list(plan.replans))
 
 
 @dataclass

@@ -23,6 +23,7 @@ SUMMARY_KEYS = {
     "object_position_error_rms_m", "base_tracking_error_max_m", "grasp_stretch_max_m", "ik_solves", "ik_failures",
     "ik_solve_ms_p50", "ik_solve_ms_p99", "maps2_time_s", "footprint_time_s", "success", "contacts", "actuation",
     "base_within_nu_fraction", "replans", "max_base_grasp_distance_m", "min_base_object_distance_m",
+    "min_base_path_clearance_m",
 }
 
 
@@ -44,7 +45,7 @@ def test_run_quick_in_full(tmp_path):
     assert summary["grasp_stretch_max_m"] < 0.01
     assert 0.0 <= summary["base_within_nu_fraction"] <= 1.0
     plan_summary = json.loads((out / "plan_summary.json").read_text())
-    for key in ("replans", "max_base_grasp_distance_m", "min_base_object_distance_m"):
+    for key in ("replans", "max_base_grasp_distance_m", "min_base_object_distance_m", "min_base_path_clearance_m"):
         assert summary[key] == plan_summary[key], key
     assert summary["ik_solves"] == 199
     assert summary["contacts"]["count"] == 0 and summary["contacts"]["steps_checked"] >= 20.0 / DEFAULT_TIME_STEP

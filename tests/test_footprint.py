@@ -194,10 +194,11 @@ def test_quick_plan_satisfies_every_constraint(tmp_path):
     assert float(rows[3 * 5 + 2]["x"]) == pytest.approx(plan.b[5, 2, 0], abs=1e-6)
     summary = footprint_summary(plan)
     assert set(summary) == {"footprint_time_s", "min_superellipse_margin", "min_base_distance_m", "max_base_step_m",
-                            "max_base_grasp_distance_m", "min_base_object_distance_m"}
+                            "max_base_grasp_distance_m", "min_base_object_distance_m", "min_base_path_clearance_m"}
     assert summary["max_base_grasp_distance_m"] <= s.footprint.reach_max + 1e-5
     assert summary["min_base_object_distance_m"] >= s.footprint.reach_object_distance - 1e-5
     assert all(isinstance(v, float) for v in summary.values())
+    assert summary["min_base_path_clearance_m"] == plan.report.min_true_clearance_m > -0.05
 
 
 def test_quick_plan_first_order_hold_object():
