@@ -63,7 +63,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -307,9 +307,9 @@ class _Problem:
         return len(self.t) - 1
 
 
-def _problem(scenario: Scenario, p_WO: PiecewisePolynomial) -> _Problem:
+def _problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int | None = None) -> _Problem:
     prm = scenario.footprint
-    K, N = prm.n_steps, scenario.team.n_robots
+    K, N = n_steps or prm.n_steps, scenario.team.n_robots
     t = np.linspace(p_WO.start_time(), p_WO.end_time(), K + 1)
     p = np.asarray(p_WO.vector_values(t)).T
     if p.shape[1] != 3:
@@ -814,9 +814,26 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial) -> FootprintP
     which is optimal there (zero cost, no active constraint); every other run of steps is solved
     by SNOPT with the neighbouring steps fixed. Unicycle bases are solved as one problem.
     The `reach` formulation (holonomic bases) is warm-started by `_march`.
+
+    The rows hold at the knots only; between them the bases move in straight lines. Where such a
+    segment cuts an obstacle's polygon deeper than `obstacle_margin` (a base turning round a corner
+    within one step), the plan is made again once with twice the knots (halving the steps cuts the
+    chords' depth about four times), and the report says so.
     """
     t_start = time.perf_counter()
-    pr = _problem(scenario, p_WO)
+    plan = _plan_footprints(scenario, p_WO, scenario.footprint.n_steps)
+    cut = plan.report.min_true_clearance_m
+    if cut < -scenario.footprint.obstacle_margin:
+        plan = _plan_footprints(scenario, p_WO, 2 * scenario.footprint.n_steps)
+        status = f"knots doubled (segments cut an obstacle by {-cut:.3f} m): {plan.report.solver_status}"
+        plan = replace(plan, report=replace(plan.report, solver_status=status))
+    return replace(plan, report=replace(plan.report, total_time_s=time.perf_counter() - t_start))
+
+
+def _plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int) -> FootprintPlan:
+    """`plan_footprints` on `n_steps` knots."""
+    t_start = time.perf_counter()
+    pr = _problem(scenario, p_WO, n_steps)
     _check_a_priori(pr)
     b_warm, th = _warm_start(pr)
     if pr.params.formulation == "reach" and pr.params.holonomic:

@@ -26,6 +26,7 @@ from mmtrack.plan import plan_offline
 from mmtrack.reach import ReachModel, band_boundary
 from mmtrack.scenario import ScenarioError, load_scenario, scenario_from_dict
 from mmtrack.task import task_formula
+from mmtrack.worlds import generate_world
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCENARIOS = sorted(DATA.glob("*.yaml"))
@@ -384,3 +385,16 @@ def test_hopeless_replanning_exhausts_its_budget_naming_obstacles_and_times():
     assert str(err).endswith("(after 2 re-plans of the object)") and "\n" not in str(err)
     assert [r["seed"] for r in err.replans] == [0, 1]
     assert all(r["object_plan"].startswith("failed: MAPS^2") for r in err.replans)
+
+
+@pytest.mark.slow
+def test_segments_cutting_a_corner_double_the_knots():
+    """gen-s211-n3-k3-either: on 1 s knots a base's straight segment between two knots cuts an obstacle's
+    corner by 11 cm (the closed loop then ended in a contact); the plan is made again on twice the knots,
+    whose segments clear every polygon."""
+    s = scenario_from_dict(generate_world(211, 3, 3, "either"))
+    plan = plan_offline(s)
+    report = plan.footprint.report
+    assert report.solver_status.startswith("knots doubled (segments cut an obstacle by 0.11")
+    assert len(plan.footprint.times) == 2 * s.footprint.n_steps + 1
+    assert report.min_true_clearance_m > 0 and report.min_superellipse_margin > -1e-6
