@@ -28,7 +28,9 @@ JS_READY = """(path) => {
   return !!(k && k.status === 'idle' && w.content.widgets.length > 0);
 }"""
 JS_RUN_ALL = "() => window.jupyterapp.commands.execute('notebook:run-all-cells')"
-JS_SHUTDOWN = "() => window.jupyterapp && window.jupyterapp.shell.currentWidget.sessionContext.shutdown()"
+# Every kernel of the lab (each test opens one notebook): by the service manager, not through the current
+# widget, which JupyterLab may have unset by then (seen once after a passing run: "currentWidget" null).
+JS_SHUTDOWN = "() => window.jupyterapp && window.jupyterapp.serviceManager.sessions.shutdownAll()"
 JS_STATE = """() => {
   const w = window.jupyterapp.shell.currentWidget;
   const code = w.content.widgets.filter(c => c.model.type === 'code');
