@@ -398,8 +398,7 @@ class _Distances:
         self._slot = np.array([slot[b.index()] for b in g.bodies])  # moving geometry -> body
         self._object_slot = self._slot[-1]
         box = g.self_b == len(g.gids) - 1
-        self._ss = a, b = g.self_a[~box], g.self_b[~box]  # sphere-sphere self pairs
-        self._ss_radii = g.radius[a] + g.radius[b]
+        self._ss = g.self_a[~box], g.self_b[~box]  # sphere-sphere self pairs
         self._sb = g.self_a[box]  # spheres vs the object box
         # Obstacle boxes: world-aligned bounding boxes, and p_S = R_SW p_W - p_WS_S.
         e = np.einsum("mij,mj->mi", np.abs(g.R_WS), g.half_size)
@@ -439,42 +438,30 @@ class _Distances:
         return self._screen(obstacle_distance, self_distance)
 
     def _screen(self, obstacle_distance: float, self_distance: float) -> _Screen:
-        g, c = self.geometry, self._c
-        a, b = self._ss
-        d_ss = _norm(c[a] - c[b]) - self._ss_radii
-        s = self._sb
-        p_O = self._object_frame(s)
-        d_sb = box_signed_distance(p_O, g.object_half_size) - g.radius[s]
-        oa = g.obstacle_a
-        co = c[oa]
-        gap = np.maximum(np.maximum(self._obs_lo - co.max(axis=0), co.min(axis=0) - self._obs_hi), 0.0)
+        """`_pairs` over every pair, at the last placement, but for the obstacle boxes the bounding-box
+        test puts out of reach."""
+        c = self._c[self.geometry.obstacle_a]
+        gap = np.maximum(np.maximum(self._obs_lo - c.max(axis=0), c.min(axis=0) - self._obs_hi), 0.0)
         reach = max(obstacle_distance, OBSTACLE_REPORT_DISTANCE)
         near = np.nonzero(np.sqrt((gap * gap).sum(axis=1)) - self._r_max < reach)[0]
-        p_S = _rotate(self._R_SW[near][None], co[:, None]) - self._p_WS_S[near][None]  # (spheres, boxes, 3)
-        d_obs = box_signed_distance(p_S, g.half_size[near][None]) - g.radius[oa][:, None]
-        i, j = np.nonzero(d_obs < obstacle_distance)
-        kss, ksb = d_ss < self_distance, d_sb < self_distance
-        return _Screen(
-            (oa[i], near[j], d_obs[i, j]),
-            (a[kss], b[kss], d_ss[kss]),
-            (s[ksb], d_sb[ksb]),
-            float(d_obs.min()) if d_obs.size else math.inf,
-            float(min(d_ss.min(initial=math.inf), d_sb.min(initial=math.inf))),
-            p_S[i, j],
-            p_O[ksb],
-        )
+        return self._pairs((self.geometry.obstacle_a[:, None], near[None, :]), self._ss, self._sb,
+                           obstacle_distance, self_distance)
 
-    def _screen_pairs(self, candidates: _Screen, obstacle_distance: float, self_distance: float) -> _Screen:
-        """`_screen` over the candidate pairs only, at the last placement: the same formulas, so the same
-        values; the minima are over the candidates."""
+    def _pairs(self, obstacle: tuple[np.ndarray, np.ndarray], spheres: tuple[np.ndarray, np.ndarray],
+               object_box: np.ndarray, obstacle_distance: float, self_distance: float) -> _Screen:
+        """The exact distances of the given pairs at the last placement ((sphere, obstacle box) index arrays
+        that broadcast together, e.g. a column of spheres and a row of boxes; (sphere, sphere); spheres vs
+        the object box), those within the distances kept; the minima are over the given pairs. Elementwise
+        formulas, so a pair's value does not depend on which other pairs are given."""
         g, c = self.geometry, self._c
-        (i, m, _), (a, b, _), (s, _) = candidates.obstacle, candidates.spheres, candidates.object_box
+        (i, m), (a, b), s = obstacle, spheres, object_box
         d_ss = _norm(c[a] - c[b]) - (g.radius[a] + g.radius[b])
         p_O = self._object_frame(s)
         d_sb = box_signed_distance(p_O, g.object_half_size) - g.radius[s]
         p_S = _rotate(self._R_SW[m], c[i]) - self._p_WS_S[m]
         d_obs = box_signed_distance(p_S, g.half_size[m]) - g.radius[i]
         ko, kss, ksb = d_obs < obstacle_distance, d_ss < self_distance, d_sb < self_distance
+        i, m = np.broadcast_arrays(i, m)  # a grid's indices, to pick its pairs
         return _Screen(
             (i[ko], m[ko], d_obs[ko]),
             (a[kss], b[kss], d_ss[kss]),
@@ -496,7 +483,8 @@ class _Distances:
         corners = self._object_corners()
         if not cache.holds(self._c, corners, (obstacles, self_pairs)):
             cache.store(self._screen(o + cache.margin, d + cache.margin), self._c, corners, (obstacles, self_pairs))
-        return self._screen_pairs(cache.candidates, o, d)
+        c = cache.candidates
+        return self._pairs(c.obstacle[:2], c.spheres[:2], c.object_box[0], o, d)
 
     def _sum(self, d: np.ndarray, n_obstacle: int, grads: np.ndarray, s: _Screen) -> DistanceTerms:
         """d: pair distances, obstacle pairs first; grads: (n_pairs, nx) gradients of each d."""

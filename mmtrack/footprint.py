@@ -307,9 +307,9 @@ class _Problem:
         return len(self.t) - 1
 
 
-def _problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int | None = None) -> _Problem:
+def _problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int) -> _Problem:
     prm = scenario.footprint
-    K, N = n_steps or prm.n_steps, scenario.team.n_robots
+    K, N = n_steps, scenario.team.n_robots
     t = np.linspace(p_WO.start_time(), p_WO.end_time(), K + 1)
     p = np.asarray(p_WO.vector_values(t)).T
     if p.shape[1] != 3:
