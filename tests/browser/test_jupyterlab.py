@@ -14,8 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+PlaywrightTimeout = pytest.importorskip(
+    "playwright.sync_api", reason="playwright is not installed: run .ci/browser-setup.sh").TimeoutError
+
 NOTEBOOKS = Path(__file__).resolve().parents[2] / "notebooks"
 
+READY_TIMEOUT_S = 120
 RUN_TIMEOUT_S = 900  # notebook 05 in short mode takes a few minutes on 2 shared cores
 WIDGET_TIMEOUT_S = 120
 # A screenshot waits for the page's fonts; on a loaded 2-core machine that took over Playwright's 30 s once.
@@ -26,6 +30,16 @@ JS_READY = """(path) => {
   const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;
   const k = w && w.context && w.context.path === path && w.sessionContext.session && w.sessionContext.session.kernel;
   return !!(k && k.status === 'idle' && w.content.widgets.length > 0);
+}"""
+# What an opening page shows: the current tab, its kernel's status and any dialog's text.
+JS_OPENING = """() => {
+  const app = window.jupyterapp;
+  const w = app && app.shell.currentWidget;
+  const s = w && w.sessionContext;
+  return {app: !!app, tab: w ? w.title.label : null, path: w && w.context ? w.context.path : null,
+          session: !!(s && s.session), kernel: s && s.session && s.session.kernel ? s.session.kernel.status : null,
+          cells: w && w.content && w.content.widgets ? w.content.widgets.length : null,
+          dialogs: Array.from(document.querySelectorAll('.jp-Dialog')).map(d => d.innerText.slice(0, 300))};
 }"""
 JS_RUN_ALL = "() => window.jupyterapp.commands.execute('notebook:run-all-cells')"
 # Every kernel of the lab (each test opens one notebook): by the service manager, not through the current
@@ -49,9 +63,27 @@ JS_STATE = """() => {
 STDERR = '.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"]'
 
 
+def _open(page, lab, notebook: str) -> None:
+    """Open the notebook and wait for its kernel to be idle. A page that never gets there is reloaded
+    once (CI saw one that had not after 120 s, when the same notebook opens in seconds here); what it
+    showed is printed, and a second miss fails with it and the lab's log."""
+    for attempt in (1, 2):
+        if attempt == 1:
+            page.goto(lab.notebook_url(notebook))
+        else:
+            page.reload()
+        try:
+            page.wait_for_function(JS_READY, arg=notebook, timeout=READY_TIMEOUT_S * 1000, polling=500)
+            return
+        except PlaywrightTimeout:
+            seen = page.evaluate(JS_OPENING)
+            print(f"{notebook}: not ready after {READY_TIMEOUT_S} s (attempt {attempt}): {seen}")
+    log = lab.log.read_text()[-3000:] if lab.log.exists() else ""
+    pytest.fail(f"{notebook}: the notebook's kernel was not idle after two loads: {seen}\n{log}")
+
+
 def _run_all(page, notebook: str) -> dict:
     """Run All and wait until every code cell ran (or an error stopped the queue) and the kernel is idle."""
-    page.wait_for_function(JS_READY, arg=notebook, timeout=120_000, polling=500)
     page.evaluate(JS_RUN_ALL)
     deadline = time.monotonic() + RUN_TIMEOUT_S
     settled = 0
@@ -74,7 +106,7 @@ def _tracebacks(page) -> list[str]:
 def test_notebook_runs_and_widget_responds(browser, lab, screenshots, notebook):
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     try:
-        page.goto(lab.notebook_url(notebook))
+        _open(page, lab, notebook)
         state = _run_all(page, notebook)
         stem = Path(notebook).stem
         page.screenshot(path=screenshots / f"{stem}-ran.png", timeout=SCREENSHOT_TIMEOUT_MS)
