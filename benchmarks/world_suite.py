@@ -2,10 +2,12 @@
 
     .venv/bin/python benchmarks/world_suite.py --workers 0 --out runs/world_suite   # 36 worlds, data/*.yaml, 15 runs
     .venv/bin/python benchmarks/world_suite.py --worlds 6 --closed-loop 0 --out /tmp/suite
+    .venv/bin/python benchmarks/world_suite.py --passages 3 4 --closed-loop 0 --no-data --out /tmp/suite34
 
 Worlds (deterministic): world i = 0..W-1 is `build_world(first_seed + i, N, K, kind)` with kind
-TASK_KINDS[i % 6], N = 2 + (i // 6) % 3 and K = 1 + (i // 18) % 2, so 36 worlds hold every
-(kind, N, K) once and any 18 consecutive ones every (kind, N); then every data/*.yaml. Each is
+TASK_KINDS[i % 6], N = 2 + (i // 6) % 3 and K = P[(i // 18) % len(P)] for P = `--passages`
+(default 1 2), so 36 worlds hold every (kind, N, K) once and any 18 consecutive ones every (kind, N);
+then every data/*.yaml. Each is
 planned by `plan_offline` (MAPS^2, smoothing, footprints, footprint-aware re-plans); a failure is
 recorded with its one-line reason and the suite goes on. The closed loop (`mmtrack.run.run_job` on
 the plan just made, no Meshcat) runs on `--closed-loop` of the planned scenarios up to
@@ -53,16 +55,18 @@ class Entry:
     scenario: Scenario
 
 
-def world_specs(count: int, first_seed: int = 0) -> list[tuple[int, int, int, str]]:
+def world_specs(count: int, first_seed: int = 0, passages: tuple[int, ...] = (1, 2)
+                ) -> list[tuple[int, int, int, str]]:
     """(seed, N, K, kind) of the suite's generated worlds, in order (see the module docstring)."""
-    return [(first_seed + i, 2 + (i // 6) % 3, 1 + (i // 18) % 2, TASK_KINDS[i % len(TASK_KINDS)])
+    return [(first_seed + i, 2 + (i // 6) % 3, passages[(i // 18) % len(passages)], TASK_KINDS[i % len(TASK_KINDS)])
             for i in range(count)]
 
 
-def suite_entries(count: int, first_seed: int = 0, data: bool = True) -> list[Entry]:
+def suite_entries(count: int, first_seed: int = 0, data: bool = True, passages: tuple[int, ...] = (1, 2)
+                  ) -> list[Entry]:
     """The generated worlds of `world_specs`, then every data/*.yaml (if `data`)."""
     out = []
-    for seed, n, k, kind in world_specs(count, first_seed):
+    for seed, n, k, kind in world_specs(count, first_seed, passages):
         world = build_world(seed, n, k, kind)
         out.append(Entry(world.scenario["name"], n, k, kind, world.to_yaml(), world.to_scenario()))
     for path in sorted(DATA.glob("*.yaml")) if data else []:
@@ -222,12 +226,15 @@ def main() -> None:
                     help="longest task horizon (s) of a closed-loop scenario")
     ap.add_argument("--workers", type=int, choices=(0, 1), default=1,
                     help="IK worker processes of each closed loop (0: solve in the simulation's process)")
+    ap.add_argument("--passages", type=int, nargs="+", default=[1, 2], metavar="K",
+                    help="barrier counts of the generated worlds, 18 worlds each in turn (default 1 2)")
     ap.add_argument("--no-data", action="store_true", help="leave out data/*.yaml")
     ap.add_argument("--out", type=Path, default=Path("runs/world_suite"))
     args = ap.parse_args()
     command = "python benchmarks/world_suite.py " + " ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k != "no_data") + " --no-data" * args.no_data
-    entries = {e.name: e for e in suite_entries(args.worlds, args.first_seed, not args.no_data)}
+        f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+        for k, v in vars(args).items() if k != "no_data") + " --no-data" * args.no_data
+    entries = {e.name: e for e in suite_entries(args.worlds, args.first_seed, not args.no_data, tuple(args.passages))}
     rows: dict[str, dict] = {}
     plans: dict[str, OfflinePlan] = {}
     try:

@@ -23,6 +23,9 @@ def test_worlds_cover_every_kind_n_and_k():
     for start in (0, 7, 18):  # any 18 consecutive: every (kind, N)
         window = suite.world_specs(start + 18)[start:]
         assert {(kind, n) for _, n, _, kind in window} == set(itertools.product(TASK_KINDS, (2, 3, 4)))
+    deeper = suite.world_specs(54, passages=(3, 4, 6))  # --passages 3 4 6: 18 worlds each, in turn
+    assert [k for _, _, k, _ in deeper] == [3] * 18 + [4] * 18 + [6] * 18
+    assert sorted((kind, n) for _, n, k, kind in deeper if k == 6) == sorted(itertools.product(TASK_KINDS, (2, 3, 4)))
 
 
 def test_closed_loop_subset_takes_n_in_turn_and_balances_kinds():
