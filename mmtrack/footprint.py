@@ -53,7 +53,9 @@ afterwards and missing rows are added and the problem re-solved. In free space t
 formation is optimal (zero cost, nothing active), so SNOPT solves only the runs of steps near
 obstacles (padded by the steps a base needs to cross the formation), each with its neighbouring
 steps fixed: one SNOPT problem over all K steps spends its time on the ~6 K free directions
-(measured, paper scenario K = 250: 530 s as one problem, 9 s in windows). The reach band's
+(measured, paper scenario K = 250: 530 s as one problem, 9 s in windows); a run longer than
+`MAX_WINDOW_STEPS` is cut at steps whose warm start keeps every row, held fixed between its
+windows (a four-passage world's 295-step run: 460 s as one window, 28 s in five). The reach band's
 windows are warm-started by `_march` (step by step, the nearest feasible arrangement): from the
 nominal formation carried through the obstacles SNOPT stopped at a local minimum of the
 infeasibility in most passages, a base on the wrong side of another's keep-out.
@@ -688,7 +690,33 @@ def _windows(pr: _Problem, active: list[set[int]], b_warm: np.ndarray) -> list[t
             runs.append((k, e))
             k = e
         k += 1
-    return runs
+    # Where the warm start keeps step k's rows and its step bounds to k - 1 and k + 1: a window may end there.
+    kept = np.ones(pr.K + 1, bool)
+    for a in (a for a in v.values() if a.shape[0] == pr.K + 1):
+        kept &= a.reshape(pr.K + 1, -1).max(axis=1, initial=0.0) <= TOL
+    moves = v["step"].reshape(pr.K, -1).max(axis=1) <= TOL
+    kept[1:] &= moves
+    kept[:-1] &= moves
+    return [piece for run in runs for piece in _split(run, kept)]
+
+
+MAX_WINDOW_STEPS = 60  # SNOPT's time grows fast with a window's length (one of 295 steps: 460 s)
+
+
+def _split(run: tuple[int, int], kept: np.ndarray) -> list[tuple[int, int]]:
+    """A run [k_s, k_e] cut into windows of at most `MAX_WINDOW_STEPS`, each cut at a step m whose warm
+    start keeps its rows and step bounds (`kept[m]`), fixed between the two windows (as in `_solve_window`,
+    a window's neighbours stay as given); as far into the allowed length as such a step is found (not before
+    half of it), else the rest of the run is one window."""
+    ks, ke = run
+    out = []
+    while ke - ks + 1 > MAX_WINDOW_STEPS:
+        cuts = [m for m in range(ks + MAX_WINDOW_STEPS // 2, ks + MAX_WINDOW_STEPS + 1) if m < ke and kept[m]]
+        if not cuts:
+            break
+        out.append((ks, cuts[-1] - 1))
+        ks = cuts[-1] + 1
+    return out + [(ks, ke)]
 
 
 def _solve_window(pr: _Problem, ks: int, ke: int, active: list[set[int]], b: np.ndarray, th: np.ndarray):

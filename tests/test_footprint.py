@@ -13,7 +13,10 @@ import yaml
 from pydrake.trajectories import PiecewisePolynomial
 
 from mmtrack.footprint import (
+    MAX_WINDOW_STEPS,
     FootprintInfeasible,
+    _plan_footprints,
+    _split,
     area_report,
     footprint_summary,
     plan_footprints,
@@ -22,7 +25,7 @@ from mmtrack.footprint import (
 )
 from mmtrack.formation import grasp_points_O, nominal_base_positions
 from mmtrack.geometry import signed_distance_polygon
-from mmtrack.plan import plan_offline
+from mmtrack.plan import plan_object, plan_offline
 from mmtrack.reach import ReachModel, band_boundary
 from mmtrack.scenario import ScenarioError, load_scenario, scenario_from_dict
 from mmtrack.task import task_formula
@@ -398,3 +401,31 @@ def test_segments_cutting_a_corner_double_the_knots():
     assert report.solver_status.startswith("knots doubled (segments cut an obstacle by 0.11")
     assert len(plan.footprint.times) == 2 * s.footprint.n_steps + 1
     assert report.min_true_clearance_m > 0 and report.min_superellipse_margin > -1e-6
+
+
+def test_long_runs_are_cut_at_steps_the_warm_start_keeps():
+    kept = np.ones(200, bool)
+    assert _split((5, 40), kept) == [(5, 40)]
+    pieces = _split((1, 150), kept)
+    assert all(e - s + 1 <= MAX_WINDOW_STEPS for s, e in pieces)
+    assert pieces[0][0] == 1 and pieces[-1][1] == 150
+    assert all(b[0] == a[1] + 2 for a, b in zip(pieces, pieces[1:]))  # one fixed step between two windows
+    kept[45:70] = False  # a cut only where the warm start keeps its rows
+    pieces = _split((1, 150), kept)
+    assert all(kept[a[1] + 1] for a in pieces[:-1]) and pieces[0] == (1, 43)
+    kept[:] = False
+    assert _split((1, 150), kept) == [(1, 150)]
+
+
+@pytest.mark.slow
+def test_a_long_run_of_steps_is_solved_in_windows():
+    """gen-s35-n4-k4-mixed: four passages and free obstacles keep the bases near an obstacle for 148
+    steps in a row; as one SNOPT window that took 460 s (on twice the knots), in windows of at most
+    MAX_WINDOW_STEPS it takes seconds and the plan keeps every constraint."""
+    s = scenario_from_dict(generate_world(35, 4, 4, "mixed"))
+    p_WO = plan_object(s).object_trajectory
+    plan = _plan_footprints(s, p_WO, s.footprint.n_steps)
+    windows = plan.report.windows
+    assert max(e - s_ + 1 for s_, e in windows) <= MAX_WINDOW_STEPS
+    assert any(b[0] == a[1] + 2 for a, b in zip(windows, windows[1:]))  # a run was cut
+    check_plan(s, p_WO, plan)
