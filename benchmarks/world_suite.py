@@ -36,7 +36,7 @@ import pandas as pd
 from mmtrack.plan import OfflinePlan, atomic_output_dir, plan_offline, write_plan_files
 from mmtrack.run import EXIT_INTERRUPTED, run_job
 from mmtrack.scenario import Scenario, load_scenario
-from mmtrack.worlds import TASK_KINDS, build_world
+from mmtrack.worlds import MAX_PASSAGES, TASK_KINDS, build_world
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 PLAN_TARGET, CLOSED_LOOP_TARGET, IK_P99_TARGET_MS = 0.95, 0.90, 50.0
@@ -226,7 +226,7 @@ def main() -> None:
                     help="longest task horizon (s) of a closed-loop scenario")
     ap.add_argument("--workers", type=int, choices=(0, 1), default=1,
                     help="IK worker processes of each closed loop (0: solve in the simulation's process)")
-    ap.add_argument("--passages", type=int, nargs="+", default=[1, 2], metavar="K",
+    ap.add_argument("--passages", type=int, nargs="+", default=[1, 2], metavar="K", choices=range(1, MAX_PASSAGES + 1),
                     help="barrier counts of the generated worlds, 18 worlds each in turn (default 1 2)")
     ap.add_argument("--no-data", action="store_true", help="leave out data/*.yaml")
     ap.add_argument("--out", type=Path, default=Path("runs/world_suite"))
