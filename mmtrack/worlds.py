@@ -59,7 +59,10 @@ class WorldParams:
     """What a researcher may sweep; ranges (lo, hi) are drawn uniformly per world."""
 
     passage_width: tuple[float, float] = (1.4, 1.8)  # m, narrowest width of each passage
-    base_corridor: float = 0.6  # m, least free width for a base centre between the planner's super-ellipses
+    # m, least free width for a base centre between the planner's super-ellipses: two bases abreast
+    # (footprint.min_base_distance), which four robots filing through a passage need (at 0.6 m, enough for
+    # 2 and 3, a team of 4 could not pass a square or triangle passage: seeds 17 and 212, 3 passages).
+    base_corridor: float = 0.7
     barrier_depth: tuple[float, float] = (1.0, 1.6)  # m, barrier thickness along x
     workspace_width: tuple[float, float] = (8.0, 10.0)  # m, H
     region_length: tuple[float, float] = (3.6, 4.4)  # m, barrier face to face (the waypoint halfway)
