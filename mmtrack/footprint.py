@@ -667,14 +667,13 @@ def _windows(pr: _Problem, active: list[set[int]], b_warm: np.ndarray) -> list[t
     if not pr.params.holonomic:
         return [(1, pr.K)]
     v = _violations(pr, b_warm, None)
-    need = np.array([bool(a) for a in active])
-    need |= v["obstacle"].max(axis=(1, 2)) > 0
-    need |= (v["centroid"] > 0) | (v["object height"] > 0) | (v["base distance"].max(axis=1) > 0)
-    need |= v["workspace"].max(axis=(1, 2)) > 0
-    for kind in ("reach", "reach object"):
-        if kind in v:
-            need |= v[kind].max(axis=1) > 0
-    need[1:] |= v["step"].max(axis=(1, 2)) > 0
+    # The warm start's worst violation per knot (every kind of row but the step bounds and the final
+    # centroid) and per move k-1 -> k.
+    knot = np.max([a.reshape(pr.K + 1, -1).max(axis=1, initial=0.0)
+                   for kind, a in v.items() if kind not in ("step", "final centroid")], axis=0)
+    move = v["step"].reshape(pr.K, -1).max(axis=1)
+    need = np.array([bool(a) for a in active]) | (knot > 0)
+    need[1:] |= move > 0
     pad = math.ceil(2 * pr.scenario.team.formation_radius / pr.eta)
     idx = np.flatnonzero(need)
     grown = np.zeros(pr.K + 1, bool)
@@ -691,12 +690,9 @@ def _windows(pr: _Problem, active: list[set[int]], b_warm: np.ndarray) -> list[t
             k = e
         k += 1
     # Where the warm start keeps step k's rows and its step bounds to k - 1 and k + 1: a window may end there.
-    kept = np.ones(pr.K + 1, bool)
-    for a in (a for a in v.values() if a.shape[0] == pr.K + 1):
-        kept &= a.reshape(pr.K + 1, -1).max(axis=1, initial=0.0) <= TOL
-    moves = v["step"].reshape(pr.K, -1).max(axis=1) <= TOL
-    kept[1:] &= moves
-    kept[:-1] &= moves
+    kept = knot <= TOL
+    kept[1:] &= move <= TOL
+    kept[:-1] &= move <= TOL
     return [piece for run in runs for piece in _split(run, kept)]
 
 
