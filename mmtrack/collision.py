@@ -42,16 +42,20 @@ Two routes give the same pairs and the same cost: `AutoDiffDistances` converts t
 AutoDiffXd and differentiates Drake's query (the paper's way); `AnalyticDistances` uses
 double-valued distances and the gradient n^T (J_Ca - J_Cb) from witness points and Jacobians.
 Every pair is sphere-sphere or sphere-box, whose distances and normals have closed forms: the
-analytic route evaluates them for all pairs at once in numpy (the per-pair calls into Drake
-cost more than the whole vectorised computation), and a test checks them against Drake's
-double-valued `ComputeSignedDistancePairClosestPoints`.
+analytic route evaluates them for all pairs in loops compiled by numba (the per-pair calls into
+Drake, and numpy's per-call overhead on a few hundred pairs, cost more than the computation), and a
+test checks them against Drake's double-valued `ComputeSignedDistancePairClosestPoints`. Its
+gradient sums each pair's force phi'(d) n into one spatial force per body, so it needs one Jacobian
+per body in contact range, not one per pair.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from numba import njit
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.geometry import (
     Box,
@@ -102,9 +106,8 @@ class Potential:
         """phi(d) - phi(c) - phi'(c) (d - c) below the cutoff c, 0 beyond, and its slope: the terms the IK
         sums (C^1 at c, so the screening does not change the cost)."""
         d = np.asarray(d, float)
-        c = self.cutoff
+        c, phi_c, dphi_c = self._at_cutoff
         phi, dphi = self(d)
-        (phi_c,), (dphi_c,) = self(np.array([c]))
         below = d < c
         return np.where(below, phi - phi_c - dphi_c * (d - c), 0.0), np.where(below, dphi - dphi_c, 0.0)
 
@@ -112,6 +115,13 @@ class Potential:
     def cutoff(self) -> float:
         """Distance (m) beyond which phi < 1e-4 k: the broad-phase bound."""
         return math.sqrt(4.0 * self.d_safe**2 + math.log(1e4) / self.alpha) - self.d_safe
+
+    @cached_property
+    def _at_cutoff(self) -> tuple[float, float, float]:
+        """The cutoff c and phi(c), phi'(c)."""
+        c = self.cutoff
+        (phi_c,), (dphi_c,) = self(np.array([c]))
+        return c, float(phi_c), float(dphi_c)
 
 
 @dataclass
@@ -300,16 +310,118 @@ def _box_on(a: np.ndarray, u: np.ndarray, s: tuple, t: tuple, z: tuple) -> tuple
 
 def box_signed_distance(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
     """Signed distance (m) from points p_S (..., 3) in a box's frame S to the box: negative inside."""
-    q = np.abs(p_S) - half_size
-    m = np.maximum(q, 0.0)
-    outside = np.sqrt(m[..., 0] * m[..., 0] + m[..., 1] * m[..., 1] + m[..., 2] * m[..., 2])
-    return outside + np.minimum(_max3(q), 0.0)
+    p = np.ascontiguousarray(p_S, float)
+    h = np.broadcast_to(np.asarray(half_size, float), p.shape).reshape(-1, 3)
+    return _box_distances(p.reshape(-1, 3), np.ascontiguousarray(h)).reshape(p.shape[:-1])
 
 
-def _max3(q: np.ndarray) -> np.ndarray:
-    """q.max(axis=-1) for a last axis of 3, the same values (numpy's reductions over so short an axis
-    are slow: the IK screens every sphere against every nearby box at each evaluation)."""
-    return np.maximum(np.maximum(q[..., 0], q[..., 1]), q[..., 2])
+@njit(cache=True)
+def _box_distance(p0: float, p1: float, p2: float, h: np.ndarray) -> float:
+    """Signed distance from the point (p0, p1, p2) in a box's frame to the box of half sizes h."""
+    q0, q1, q2 = abs(p0) - h[0], abs(p1) - h[1], abs(p2) - h[2]
+    m0, m1, m2 = max(q0, 0.0), max(q1, 0.0), max(q2, 0.0)
+    return math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) + min(max(max(q0, q1), q2), 0.0)
+
+
+@njit(cache=True)
+def _box_distances(p: np.ndarray, h: np.ndarray) -> np.ndarray:
+    out = np.empty(len(p))
+    for k in range(len(p)):
+        out[k] = _box_distance(p[k, 0], p[k, 1], p[k, 2], h[k])
+    return out
+
+
+@njit(cache=True)
+def _pair_distances(c, radius, oi, om, R_SW, p_WS_S, half, sa, sb, ob, X_WO, half_O):
+    """Signed distances (m) of the given pairs at sphere centres c (n, 3) in W: spheres oi vs obstacle boxes
+    om (box frames S: p_S = R_SW p_W - p_WS_S, half sizes `half`), spheres sa vs spheres sb, spheres ob vs
+    the object box (pose X_WO (3, 4), half sizes half_O); with the centres in the boxes' frames. Each
+    pair's value is computed alone, so it does not depend on which other pairs are given."""
+    d_obs, p_S = np.empty(len(oi)), np.empty((len(oi), 3))
+    for k in range(len(oi)):
+        i, m = oi[k], om[k]
+        for r in range(3):
+            p_S[k, r] = R_SW[m, r, 0] * c[i, 0] + R_SW[m, r, 1] * c[i, 1] + R_SW[m, r, 2] * c[i, 2] - p_WS_S[m, r]
+        d_obs[k] = _box_distance(p_S[k, 0], p_S[k, 1], p_S[k, 2], half[m]) - radius[i]
+    d_ss = np.empty(len(sa))
+    for k in range(len(sa)):
+        a, b = sa[k], sb[k]
+        v0, v1, v2 = c[a, 0] - c[b, 0], c[a, 1] - c[b, 1], c[a, 2] - c[b, 2]
+        d_ss[k] = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2) - (radius[a] + radius[b])
+    d_sb, p_O = np.empty(len(ob)), np.empty((len(ob), 3))
+    for k in range(len(ob)):
+        i = ob[k]
+        v0, v1, v2 = c[i, 0] - X_WO[0, 3], c[i, 1] - X_WO[1, 3], c[i, 2] - X_WO[2, 3]
+        for r in range(3):  # R_OW v = R_WO^T v
+            p_O[k, r] = X_WO[0, r] * v0 + X_WO[1, r] * v1 + X_WO[2, r] * v2
+        d_sb[k] = _box_distance(p_O[k, 0], p_O[k, 1], p_O[k, 2], half_O) - radius[i]
+    return d_obs, p_S, d_ss, d_sb, p_O
+
+
+@njit(cache=True)
+def _box_normal(p: np.ndarray, h: np.ndarray, out: np.ndarray) -> None:
+    """Unit gradient of the box signed distance at the point p (3,) in the box frame (the outward normal of
+    the nearest face, edge or corner; inside, of the nearest face), written to out (3,)."""
+    inside = True
+    for r in range(3):
+        out[r] = p[r] - min(max(p[r], -h[r]), h[r])  # outside: from the nearest box point
+        inside &= abs(p[r]) - h[r] <= 0.0
+    if inside:
+        axis = 0
+        for r in (1, 2):
+            if abs(p[r]) - h[r] > abs(p[axis]) - h[axis]:
+                axis = r
+        out[:] = 0.0
+        out[axis] = 1.0 if p[axis] >= 0.0 else -1.0
+    norm = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+    for r in range(3):
+        out[r] /= norm
+
+
+@njit(cache=True)
+def _pair_normals(c, om, p_S, R_WS, half, sa, sb, p_O, R_WO, half_O):
+    """Unit normals (k, 3) in W from side B to side A (the sphere) of the pairs `_pair_distances` gave:
+    obstacle pairs, sphere-sphere pairs, object-box pairs, in that order."""
+    n_o, n_ss = len(om), len(sa)
+    out = np.empty((n_o + n_ss + len(p_O), 3))
+    n_S = np.empty(3)
+    for k in range(n_o):
+        _box_normal(p_S[k], half[om[k]], n_S)
+        for r in range(3):
+            out[k, r] = R_WS[om[k], r, 0] * n_S[0] + R_WS[om[k], r, 1] * n_S[1] + R_WS[om[k], r, 2] * n_S[2]
+    for k in range(n_ss):
+        v0, v1, v2 = c[sa[k], 0] - c[sb[k], 0], c[sa[k], 1] - c[sb[k], 1], c[sa[k], 2] - c[sb[k], 2]
+        norm = max(math.sqrt(v0 * v0 + v1 * v1 + v2 * v2), 1e-12)
+        out[n_o + k, 0], out[n_o + k, 1], out[n_o + k, 2] = v0 / norm, v1 / norm, v2 / norm
+    for k in range(len(p_O)):
+        _box_normal(p_O[k], half_O, n_S)
+        for r in range(3):
+            out[n_o + n_ss + k, r] = R_WO[r, 0] * n_S[0] + R_WO[r, 1] * n_S[1] + R_WO[r, 2] * n_S[2]
+    return out
+
+
+@njit(cache=True)
+def _spatial_forces(n_obstacle, slot_a, slot_b, C, f, p_WF, n_bodies):
+    """The pairs' forces f (k, 3) at their points C (k, 3), summed per body into spatial forces about the
+    body origins p_WF (bodies, 3), [torque; force] (2, bodies, 6): obstacle pairs (the first n_obstacle,
+    side B fixed) in [0], self pairs in [1], pushing side A (body slot_a) by +f and side B (slot_b, one
+    per self pair) by -f."""
+    out = np.zeros((2, n_bodies, 6))
+    for k in range(len(f)):
+        g = 0 if k < n_obstacle else 1
+        sides = 1 if k < n_obstacle else 2
+        for side in range(sides):
+            body = slot_a[k] if side == 0 else slot_b[k - n_obstacle]
+            sign = 1.0 if side == 0 else -1.0
+            r0, r1, r2 = C[k, 0] - p_WF[body, 0], C[k, 1] - p_WF[body, 1], C[k, 2] - p_WF[body, 2]
+            f0, f1, f2 = sign * f[k, 0], sign * f[k, 1], sign * f[k, 2]
+            out[g, body, 0] += r1 * f2 - r2 * f1
+            out[g, body, 1] += r2 * f0 - r0 * f2
+            out[g, body, 2] += r0 * f1 - r1 * f0
+            out[g, body, 3] += f0
+            out[g, body, 4] += f1
+            out[g, body, 5] += f2
+    return out
 
 
 @dataclass
@@ -409,11 +521,18 @@ class _Distances:
         self._corners_O = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * g.object_half_size
         self._X = np.zeros((len(self._bodies), 3, 4))  # body poses X_WF at the last screening
         self._c = np.zeros((len(g.gids), 3))  # sphere centres (and the object box's) in W, likewise
+        # Compile (or load from numba's cache) the kernels now, not inside the first IK solve.
+        self._pairs((np.zeros(0, int), np.zeros(0, int)), self._ss, self._sb, 0.0, 0.0)
+        none = np.zeros(0, int)
+        _pair_normals(self._c, none, np.zeros((0, 3)), g.R_WS, g.half_size, none, none, np.zeros((0, 3)), np.eye(3),
+                      g.object_half_size)
+        _spatial_forces(0, none, none, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((len(self._bodies), 3)), 1)
 
     def _place(self, q: np.ndarray) -> None:
         """The body poses X_WF and the sphere centres in W at q."""
         g = self.geometry
-        self.plant.SetPositions(self.ctx, q)
+        if not np.array_equal(self.plant.GetPositions(self.ctx), q):  # else Drake's cached kinematics hold
+            self.plant.SetPositions(self.ctx, q)
         poses = self._poses.Eval(self.ctx)
         self._X = X = np.array([poses[k].GetAsMatrix34() for k in self._body_index])
         Xg = X[self._slot]
@@ -424,13 +543,8 @@ class _Distances:
         X_WO = self._X[self._object_slot]
         return _rotate(X_WO[:, :3], self._corners_O) + X_WO[:, 3]
 
-    def _object_frame(self, spheres: np.ndarray) -> np.ndarray:
-        """Centres of `spheres` in the object frame (k, 3), R_OW (p_WC - p_WO)."""
-        X_WO = self._X[self._object_slot]
-        return _rotate(X_WO[:, :3].T, self._c[spheres] - X_WO[:, 3])
-
     def screen(self, q: np.ndarray, obstacle_distance: float, self_distance: float) -> _Screen:
-        """Exact signed distances of every pair in numpy at q (sphere-sphere, sphere-box), keeping
+        """Exact signed distances of every pair at q (sphere-sphere, sphere-box), keeping
         the obstacle pairs within `obstacle_distance` and the self pairs within `self_distance` (m).
         Obstacle boxes farther than both that and `OBSTACLE_REPORT_DISTANCE` from every sphere
         (a bounding-box test) are not evaluated."""
@@ -453,15 +567,12 @@ class _Distances:
         that broadcast together, e.g. a column of spheres and a row of boxes; (sphere, sphere); spheres vs
         the object box), those within the distances kept; the minima are over the given pairs. Elementwise
         formulas, so a pair's value does not depend on which other pairs are given."""
-        g, c = self.geometry, self._c
+        g = self.geometry
         (i, m), (a, b), s = obstacle, spheres, object_box
-        d_ss = _norm(c[a] - c[b]) - (g.radius[a] + g.radius[b])
-        p_O = self._object_frame(s)
-        d_sb = box_signed_distance(p_O, g.object_half_size) - g.radius[s]
-        p_S = _rotate(self._R_SW[m], c[i]) - self._p_WS_S[m]
-        d_obs = box_signed_distance(p_S, g.half_size[m]) - g.radius[i]
+        i, m = (np.ascontiguousarray(v).ravel() for v in np.broadcast_arrays(i, m))  # a grid's pairs, listed
+        d_obs, p_S, d_ss, d_sb, p_O = _pair_distances(self._c, g.radius, i, m, self._R_SW, self._p_WS_S, g.half_size,
+                                                      a, b, s, self._X[self._object_slot], g.object_half_size)
         ko, kss, ksb = d_obs < obstacle_distance, d_ss < self_distance, d_sb < self_distance
-        i, m = np.broadcast_arrays(i, m)  # a grid's indices, to pick its pairs
         return _Screen(
             (i[ko], m[ko], d_obs[ko]),
             (a[kss], b[kss], d_ss[kss]),
@@ -486,67 +597,77 @@ class _Distances:
         c = cache.candidates
         return self._pairs(c.obstacle[:2], c.spheres[:2], c.object_box[0], o, d)
 
+    def values(self, q: np.ndarray) -> tuple[float, float, float, float]:
+        """The costs (obstacle, self) and the smallest distances (obstacle, self; m) at q, by a full
+        screening and without gradients: for reports."""
+        s = self.screen(q, self.potential.cutoff, self.self_potential.cutoff)
+        n_o = len(s.obstacle[0])
+        phi, _ = self._potentials(np.concatenate([s.obstacle[2], s.spheres[2], s.object_box[1]]), n_o)
+        return float(phi[:n_o].sum()), float(phi[n_o:].sum()), s.min_obstacle, s.min_self
+
+    def _potentials(self, d: np.ndarray, n_obstacle: int) -> tuple[np.ndarray, np.ndarray]:
+        """The summed terms phi and their slopes dphi/dd of pair distances d (obstacle pairs first)."""
+        phi_o, dphi_o = self.potential.truncated(d[:n_obstacle])
+        phi_s, dphi_s = self.self_potential.truncated(d[n_obstacle:])
+        return np.concatenate([phi_o, phi_s]), np.concatenate([dphi_o, dphi_s])
+
     def _sum(self, d: np.ndarray, n_obstacle: int, grads: np.ndarray, s: _Screen) -> DistanceTerms:
         """d: pair distances, obstacle pairs first; grads: (n_pairs, nx) gradients of each d."""
-        out = []
-        for potential, rows in ((self.potential, slice(0, n_obstacle)), (self.self_potential, slice(n_obstacle, None))):
-            phi, dphi = potential.truncated(d[rows])
-            out.append((float(phi.sum()), dphi @ grads[rows]))
-        return DistanceTerms(out[0][0], out[0][1], out[1][0], out[1][1], s.min_obstacle, s.min_self, len(d))
+        phi, dphi = self._potentials(d, n_obstacle)
+        o = slice(0, n_obstacle)
+        return self._terms(phi, n_obstacle, dphi[o] @ grads[o], dphi[n_obstacle:] @ grads[n_obstacle:], s)
+
+    @staticmethod
+    def _terms(phi: np.ndarray, n_obstacle: int, grad_obstacle: np.ndarray, grad_self: np.ndarray,
+               s: _Screen) -> DistanceTerms:
+        return DistanceTerms(float(phi[:n_obstacle].sum()), grad_obstacle, float(phi[n_obstacle:].sum()), grad_self,
+                             s.min_obstacle, s.min_self, len(phi))
 
 
 class AnalyticDistances(_Distances):
     """Double-valued signed distances and their gradient n^T (J_v,A(C) - J_v,B(C)) from witness points
     and Jacobians (n: the unit normal from B to A, C: the sphere centre, on the line of the witness
     points, seen as a point of either body). Every pair is sphere-sphere or sphere-box, so the
-    distances and normals have closed forms, evaluated for all pairs at once in numpy; a test
-    checks them against Drake's double-valued query (`ComputeSignedDistancePairClosestPoints`)."""
+    distances and normals have closed forms, evaluated in compiled loops (`_pair_distances`,
+    `_pair_normals`); a test checks them against Drake's double-valued query
+    (`ComputeSignedDistancePairClosestPoints`)."""
 
     def pairs(self, q: np.ndarray, obstacles: bool, self_pairs: bool,
               cache: PairCache | None = None) -> tuple[_Screen, np.ndarray]:
         """The screened pairs at q and their unit normals n (k, 3) in W, from side B to side A (the sphere)."""
         g = self.geometry
         s = self._screen_for(q, obstacles, self_pairs, cache)
-        c, R_WO = self._c, self._X[self._object_slot][:, :3]
         (_, m, _), (a, b, _) = s.obstacle, s.spheres
-        n_o = np.einsum("kij,kj->ki", g.R_WS[m], box_normal(s.obstacle_p_S, g.half_size[m]))
-        diff = c[a] - c[b]
-        n_ss = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-12)[:, None]
-        n_sb = box_normal(s.object_p_O, g.object_half_size) @ R_WO.T
-        return s, np.concatenate([n_o, n_ss, n_sb])
+        return s, _pair_normals(self._c, m, s.obstacle_p_S, g.R_WS, g.half_size, a, b, s.object_p_O,
+                                np.ascontiguousarray(self._X[self._object_slot][:, :3]), g.object_half_size)
 
     def evaluate(self, q: np.ndarray, dq_dx: np.ndarray, obstacles: bool, self_pairs: bool,
                  cache: PairCache | None = None) -> DistanceTerms:
-        """The collision terms at q (dq_dx: the plant positions' Jacobian wrt x); `cache`: see `PairCache`."""
+        """The collision terms at q (dq_dx: the plant positions' Jacobian wrt x); `cache`: see `PairCache`.
+
+        The gradient of sum_k phi(d_k) is sum_k phi'(d_k) n_k^T (J_v,A(C_k) - J_v,B(C_k)): each pair pushes
+        its bodies with the force f_k = phi'(d_k) n_k at C_k, so the forces on one body sum to one spatial
+        force about its origin, [sum (C_k - p_WF) x f_k; sum f_k], and the gradient is sum_F of that
+        force times the body's spatial velocity Jacobian J_F (one Jacobian per body, not per pair)."""
         s, n = self.pairs(q, obstacles, self_pairs, cache)
         (i, _, d_o), (a, b, d_ss), (k, d_sb) = s.obstacle, s.spheres, s.object_box
+        n_o = len(i)
+        phi, dphi = self._potentials(np.concatenate([d_o, d_ss, d_sb]), n_o)
         sphere = np.concatenate([i, a, k])  # side A of every pair: a sphere
-        slot_b = np.concatenate([np.full(len(i), -1), self._slot[b], np.full(len(k), self._object_slot)])
-        grads = np.zeros((len(sphere), dq_dx.shape[1]))
+        grads = np.zeros((2, dq_dx.shape[1]))
         if len(sphere):
-            C, slot_a = self._c[sphere], self._slot[sphere]
-            J = self._jacobians(np.unique(np.concatenate([slot_a, slot_b[slot_b >= 0]])), dq_dx)
-            grads = self._point_gradient(J, slot_a, C, n)
-            moving = slot_b >= 0
-            if moving.any():
-                grads[moving] -= self._point_gradient(J, slot_b[moving], C[moving], n[moving])
-        return self._sum(np.concatenate([d_o, d_ss, d_sb]), len(i), grads, s)
-
-    def _jacobians(self, slots: np.ndarray, dq_dx: np.ndarray) -> dict:
-        """Spatial velocity Jacobians (6, nx) of the bodies' origins in W, by body slot."""
-        W = self.plant.world_frame()
-        return {
-            k: self.plant.CalcJacobianSpatialVelocity(
-                self.ctx, JacobianWrtVariable.kQDot, self._frames[k], np.zeros(3), W, W
-            ) @ dq_dx
-            for k in slots
-        }
-
-    def _point_gradient(self, J: dict, slots: np.ndarray, C: np.ndarray, n: np.ndarray) -> np.ndarray:
-        """n^T dp_WC/dx for points C (k, 3) fixed in the bodies `slots`: n^T J_v + ((C - p_WF) x n)^T J_w."""
-        Js = np.array([J[k] for k in slots])
-        rxn = _cross(C - self._X[slots, :, 3], n)
-        return np.einsum("ki,kij->kj", n, Js[:, 3:]) + np.einsum("ki,kij->kj", rxn, Js[:, :3])
+            slot_b = np.concatenate([self._slot[b], np.full(len(k), self._object_slot)])  # side B of the self pairs
+            force = _spatial_forces(n_o, self._slot[sphere], slot_b, self._c[sphere], dphi[:, None] * n,
+                                    np.ascontiguousarray(self._X[:, :, 3]), len(self._bodies))
+            body = np.nonzero(np.abs(force).sum(axis=(0, 2)))[0]
+            W = self.plant.world_frame()
+            J = np.array([
+                self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kQDot, self._frames[m],
+                                                       np.zeros(3), W, W)
+                for m in body
+            ])  # (bodies, 6, nq)
+            grads = np.einsum("gbr,brj->gj", force[:, body], J) @ dq_dx
+        return self._terms(phi, n_o, grads[0], grads[1], s)
 
 
 class AutoDiffDistances(_Distances):
@@ -572,19 +693,6 @@ class AutoDiffDistances(_Distances):
         return self._sum(np.array([d.value() for d in dist]), len(s.obstacle[0]), grads, s)
 
 
-def box_normal(p_S: np.ndarray, half_size: np.ndarray) -> np.ndarray:
-    """Unit gradient of the box signed distance at points p_S (k, 3) in the box frame S (the outward
-    normal of the nearest face, edge or corner; inside, of the nearest face)."""
-    q = np.abs(p_S) - half_size
-    n = p_S - np.clip(p_S, -half_size, half_size)  # outside: from the nearest box point
-    inside = _max3(q) <= 0.0
-    rows = np.nonzero(inside)[0]
-    axis = q[rows].argmax(axis=-1)
-    n[rows] = 0.0
-    n[rows, axis] = np.where(p_S[rows, axis] >= 0.0, 1.0, -1.0)
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
-
 def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R v for matrices R (..., 3, 3) and vectors v (..., 3), broadcast, in elementwise products: unlike
     a matrix product, each row's value does not depend on the other rows (a screening over candidate
@@ -595,15 +703,6 @@ def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _norm(v: np.ndarray) -> np.ndarray:
     """Row norms of v (..., 3), elementwise (see `_rotate`)."""
     return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2])
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b for (k, 3) arrays (np.cross is slow for small arrays)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 def _derivatives(a, nx: int) -> np.ndarray:

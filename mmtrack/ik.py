@@ -31,11 +31,11 @@ Solved by SNOPT for a fixed number of major iterations (the paper's Remark), war
 the previous target. SNOPT works on x - x_origin, x_origin = (q0, x_od, rpy0), so its relative
 "Major step limit" (`IKParams.snopt_step_limit`, ||dx|| <= r (1 + ||x - x_origin||)) bounds the
 steps the same way anywhere in the world: short steps keep the steep collision potential from
-sending the line search back and forth. Costs and constraints are single vectorised evaluators
-that compute the kinematics once per x. Each solve builds its own MathematicalProgram (0.1-0.4
-ms) whose evaluators are bound to that solve's `_Solve` (targets, origin, bounds, route,
-active terms, the kinematics cache), so no solve's data stays on the `OnlineIK`. The collision
-terms come from `mmtrack.collision` by either route.
+sending the line search back and forth. Costs and constraints are single evaluators that compute
+the kinematics once per x (the grasp rows in a loop compiled by numba, `_grasp_rows`). Each solve
+builds its own MathematicalProgram (0.1-0.4 ms) whose evaluators are bound to that solve's
+`_Solve` (targets, origin, bounds, route, active terms, the kinematics cache), so no solve's data
+stays on the `OnlineIK`. The collision terms come from `mmtrack.collision` by either route.
 """
 from __future__ import annotations
 
@@ -46,6 +46,7 @@ from functools import partial
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import MathematicalProgram, QuadraticCost, SnoptSolver, SolverOptions
@@ -204,7 +205,7 @@ class DecisionLayout:
 @dataclass(frozen=True)
 class GraspPoints:
     """The rigid grasp's three points (rigidp, rigidr): P_O (3, 3 columns) m in the object frame O,
-    P_E (N, 3 points, 3) the same points in each hand frame E_i, and X_EO the object in each E_i."""
+    P_E (N, 3, 3 columns) the same points in each hand frame E_i, and X_EO the object in each E_i."""
 
     X_EO: list[RigidTransform]
     P_O: np.ndarray
@@ -299,6 +300,8 @@ class OnlineIK:
         # SNOPT works on x - x_origin (see `solve`), so the posture reference is 0 there.
         n_reg = len(L.posture)
         self._posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
+        # numba compiles (or loads) its kernels here, not inside the first solve
+        self._kinematics(self.x_of(self.q_initial), np.zeros(3))
 
     # ---------------------------------------------------------------- program
     def _program(self, s: _Solve) -> tuple[MathematicalProgram, np.ndarray]:
@@ -333,7 +336,7 @@ class OnlineIK:
     def _kinematics(self, x: np.ndarray, x_od: np.ndarray) -> dict:
         """The grasp residual, the object cost (target x_od, m) and the base-pair constraint at x, with gradients."""
         L, lim, P_O = self.layout, self.limits, self.grasp.P_O
-        n, nx = L.n, L.nx
+        nx = L.nx
         q, dq_dx = L.plant_positions(x)
         team, ctx = self.ik_team.team, self.ik_team.plant_context
         plant, W = team.plant, team.plant.world_frame()
@@ -353,15 +356,8 @@ class OnlineIK:
             plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, r.E, np.zeros(3), W, W)
             for r in team.robots
         ]) @ dq_dx  # (N, 6, nx)
-        rel = np.einsum("nij,njk->nki", R_WE, self.grasp.P_E)  # (N, 3 points, 3): the grasp points relative to p_WE
-        # v_P = v_E + w x rel = v_E - [rel]x w, for every hand's three points at once.
-        J_hand = J[:, None, 3:] - _skew(rel.reshape(-1, 3)).reshape(n, 3, 3, 3) @ J[:, None, :3]  # (N, 3, 3, nx)
-        res = ((rel + p_WE[:, None]).reshape(n, 9) - p_obj).ravel()
-        J_res = (J_hand.reshape(n, 9, nx) - J_obj).reshape(9 * n, nx)
-        e = rel[:, 0] + p_WE - x_od  # each hand's object centre R_WE p_EO + p_WE, minus x_od
-        w_o = self.params.object_weight
-        c_obj = w_o * float((e * e).sum())
-        g_obj = 2.0 * w_o * np.einsum("ni,nij->j", e, J_hand[:, 0])
+        res, J_res, c_obj, g_obj = _grasp_rows(R_WE, p_WE, J, self.grasp.P_E, p_obj, J_obj, x_od,
+                                               self.params.object_weight)
         # eq:selfcollision for the bases: a constraint (the penalty lets big spheres tunnel).
         b = x[L.base_xy]
         diff = b[lim.pair_i] - b[lim.pair_j]
@@ -542,7 +538,7 @@ class OnlineIK:
             err_R = max(err_R, float(X_WE.rotation().inverse().multiply(X_WG.rotation()).ToAngleAxis().angle()))
             err_o = max(err_o, float(np.linalg.norm(X_WE.multiply(X_EO).translation() - s.x_od)))
         c_posture = float(self._posture.Eval((x - s.origin)[L.posture])[0])
-        terms = self.routes["analytic"].evaluate(q, e["dq_dx"], True, True)
+        cost_obstacle, cost_self, min_obstacle, min_self = self.routes["analytic"].values(q)
         return IKRecord(
             t=float(t_k),
             q_des=x[L.robots].copy(),
@@ -550,11 +546,11 @@ class OnlineIK:
             rpy_WO=x[L.rpy_WO].copy(),
             cost_posture=c_posture,
             cost_object=float(e["c_obj"]),
-            cost_collision=terms.cost_obstacle if s.obstacles else 0.0,
-            cost_self=terms.cost_self if s.self_pairs else 0.0,
+            cost_collision=cost_obstacle if s.obstacles else 0.0,
+            cost_self=cost_self if s.self_pairs else 0.0,
             collision_active=s.obstacles,
-            min_distance=terms.min_obstacle,
-            min_self_distance=terms.min_self,
+            min_distance=min_obstacle,
+            min_self_distance=min_self,
             object_error=err_o,
             grasp_error_p=err_p,
             grasp_error_R=err_R,
@@ -583,12 +579,38 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices [v]x of vectors v (k, 3): shape (k, 3, 3)."""
-    S = np.zeros((len(v), 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    return S
+@njit(cache=True)
+def _grasp_rows(R_WE, p_WE, J, P_E, p_obj, J_obj, x_od, w_o):
+    """The grasp rows (rigidp, rigidr) and the object term at the hand poses X_WE (R_WE (N, 3, 3), p_WE (N, 3))
+    with their Jacobians J (N, 6, nx) ([w; v] of E wrt x): each hand's three grasp points P_E (N, 3, 3 columns) less
+    the object's p_obj (9,) (Jacobian J_obj (9, nx)), res (9 N,) and J_res (9 N, nx); and
+    w_o sum_i ||p_i - x_od||^2 over the hands' object centres p_i (the first point) with its gradient (nx,).
+    A point P of hand E moves with v_P = v_E + w x (R_WE p_EP)."""
+    n, nx = J.shape[0], J.shape[2]
+    res, J_res, g_obj = np.empty(9 * n), np.empty((9 * n, nx)), np.zeros(nx)
+    c_obj = 0.0
+    rel, e = np.empty(3), np.empty(3)
+    for i in range(n):
+        for p in range(3):
+            for r in range(3):
+                rel[r] = R_WE[i, r, 0] * P_E[i, 0, p] + R_WE[i, r, 1] * P_E[i, 1, p] + R_WE[i, r, 2] * P_E[i, 2, p]
+            row = 9 * i + 3 * p
+            for r in range(3):
+                res[row + r] = rel[r] + p_WE[i, r] - p_obj[3 * p + r]
+                e[r] = rel[r] + p_WE[i, r] - x_od[r]
+            for j in range(nx):
+                w0, w1, w2 = J[i, 0, j], J[i, 1, j], J[i, 2, j]
+                v0 = J[i, 3, j] + w1 * rel[2] - w2 * rel[1]
+                v1 = J[i, 4, j] + w2 * rel[0] - w0 * rel[2]
+                v2 = J[i, 5, j] + w0 * rel[1] - w1 * rel[0]
+                J_res[row, j] = v0 - J_obj[3 * p, j]
+                J_res[row + 1, j] = v1 - J_obj[3 * p + 1, j]
+                J_res[row + 2, j] = v2 - J_obj[3 * p + 2, j]
+                if p == 0:
+                    g_obj[j] += 2.0 * w_o * (e[0] * v0 + e[1] * v1 + e[2] * v2)
+            if p == 0:
+                c_obj += w_o * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    return res, J_res, c_obj, g_obj
 
 
 # ----------------------------------------------------------------- references
