@@ -66,7 +66,7 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, JointIndex, PrismaticJoint, RevoluteJoint
 
 from mmtrack.team import Team
 
@@ -424,6 +424,37 @@ def _spatial_forces(n_obstacle, slot_a, slot_b, C, f, p_WF, n_bodies):
     return out
 
 
+@njit(cache=True)
+def _joint_gradients(force, X, joint_q, revolute, axis_C, origin_C, child, affected, nq):
+    """Generalized forces (2, nq) of the spatial forces `force` (2, bodies, 6; [torque about the body origin;
+    force], in W) on the 1-dof joints: a revolute joint of axis a through o takes a . (t + (p_WF - o) x f)
+    from every body F it moves, a prismatic one a . f (both J_F^T F, by the tree instead of Jacobians).
+    Joint k: position index joint_q[k], axis axis_C[k] and origin origin_C[k] in its child body, whose pose
+    is X[child[k]] (3, 4); affected[k, F]: body F moves with it."""
+    out = np.zeros((2, nq))
+    for k in range(len(joint_q)):
+        X_WC = X[child[k]]
+        a0 = X_WC[0, 0] * axis_C[k, 0] + X_WC[0, 1] * axis_C[k, 1] + X_WC[0, 2] * axis_C[k, 2]
+        a1 = X_WC[1, 0] * axis_C[k, 0] + X_WC[1, 1] * axis_C[k, 1] + X_WC[1, 2] * axis_C[k, 2]
+        a2 = X_WC[2, 0] * axis_C[k, 0] + X_WC[2, 1] * axis_C[k, 1] + X_WC[2, 2] * axis_C[k, 2]
+        o0 = X_WC[0, 0] * origin_C[k, 0] + X_WC[0, 1] * origin_C[k, 1] + X_WC[0, 2] * origin_C[k, 2] + X_WC[0, 3]
+        o1 = X_WC[1, 0] * origin_C[k, 0] + X_WC[1, 1] * origin_C[k, 1] + X_WC[1, 2] * origin_C[k, 2] + X_WC[1, 3]
+        o2 = X_WC[2, 0] * origin_C[k, 0] + X_WC[2, 1] * origin_C[k, 1] + X_WC[2, 2] * origin_C[k, 2] + X_WC[2, 3]
+        for body in range(force.shape[1]):
+            if not affected[k, body]:
+                continue
+            r0, r1, r2 = X[body, 0, 3] - o0, X[body, 1, 3] - o1, X[body, 2, 3] - o2
+            for g in range(2):
+                t0, t1, t2 = force[g, body, 0], force[g, body, 1], force[g, body, 2]
+                f0, f1, f2 = force[g, body, 3], force[g, body, 4], force[g, body, 5]
+                if revolute[k]:
+                    out[g, joint_q[k]] += (a0 * (t0 + r1 * f2 - r2 * f1) + a1 * (t1 + r2 * f0 - r0 * f2)
+                                           + a2 * (t2 + r0 * f1 - r1 * f0))
+                else:
+                    out[g, joint_q[k]] += a0 * f0 + a1 * f1 + a2 * f2
+    return out
+
+
 @dataclass
 class DistanceTerms:
     """The collision costs at one q and their gradients with respect to the IK decision vector x."""
@@ -632,6 +663,35 @@ class AnalyticDistances(_Distances):
     `_pair_normals`); a test checks them against Drake's double-valued query
     (`ComputeSignedDistancePairClosestPoints`)."""
 
+    def __init__(self, plant, plant_context, scene_graph, sg_context, geometry, potential, self_potential):
+        super().__init__(plant, plant_context, scene_graph, sg_context, geometry, potential, self_potential)
+        # The 1-dof joints (the robots'), for the gradient by the tree (`_joint_gradients`); their child
+        # bodies' poses are placed after the sphere bodies'.
+        joints = [plant.get_joint(JointIndex(k)) for k in range(plant.num_joints())]
+        joints = [j for j in joints if isinstance(j, (RevoluteJoint, PrismaticJoint))]
+        for j in joints:
+            if int(j.child_body().index()) not in self._body_index:
+                self._body_index.append(int(j.child_body().index()))
+        slot = {b: k for k, b in enumerate(self._body_index)}
+        X_CM = [j.frame_on_child().GetFixedPoseInBodyFrame() for j in joints]
+        self._joint_q = np.array([j.position_start() for j in joints], int)
+        self._joint_revolute = np.array([isinstance(j, RevoluteJoint) for j in joints])
+        self._joint_axis_C = np.array([
+            X.rotation().multiply(j.revolute_axis() if isinstance(j, RevoluteJoint) else j.translation_axis())
+            for X, j in zip(X_CM, joints)
+        ]).reshape(-1, 3)
+        self._joint_origin_C = np.array([X.translation() for X in X_CM]).reshape(-1, 3)
+        self._joint_child = np.array([slot[int(j.child_body().index())] for j in joints], int)
+        self._affected = np.zeros((len(joints), len(self._bodies)), bool)
+        for k, j in enumerate(joints):
+            for b in plant.GetBodiesKinematicallyAffectedBy([j.index()]):
+                if slot.get(int(b), len(self._bodies)) < len(self._bodies):
+                    self._affected[k, slot[int(b)]] = True
+        self._X = np.zeros((len(self._body_index), 3, 4))
+        _joint_gradients(np.zeros((2, len(self._bodies), 6)), self._X, self._joint_q, self._joint_revolute,
+                         self._joint_axis_C, self._joint_origin_C, self._joint_child, self._affected,
+                         plant.num_positions())
+
     def pairs(self, q: np.ndarray, obstacles: bool, self_pairs: bool,
               cache: PairCache | None = None) -> tuple[_Screen, np.ndarray]:
         """The screened pairs at q and their unit normals n (k, 3) in W, from side B to side A (the sphere)."""
@@ -647,8 +707,9 @@ class AnalyticDistances(_Distances):
 
         The gradient of sum_k phi(d_k) is sum_k phi'(d_k) n_k^T (J_v,A(C_k) - J_v,B(C_k)): each pair pushes
         its bodies with the force f_k = phi'(d_k) n_k at C_k, so the forces on one body sum to one spatial
-        force about its origin, [sum (C_k - p_WF) x f_k; sum f_k], and the gradient is sum_F of that
-        force times the body's spatial velocity Jacobian J_F (one Jacobian per body, not per pair)."""
+        force about its origin, [sum (C_k - p_WF) x f_k; sum f_k], and the gradient is sum_F J_F^T of
+        that force: on the robots' joints down the tree (`_joint_gradients`, no Jacobian formed), on the
+        object's floating joint by its Jacobian."""
         s, n = self.pairs(q, obstacles, self_pairs, cache)
         (i, _, d_o), (a, b, d_ss), (k, d_sb) = s.obstacle, s.spheres, s.object_box
         n_o = len(i)
@@ -659,14 +720,14 @@ class AnalyticDistances(_Distances):
             slot_b = np.concatenate([self._slot[b], np.full(len(k), self._object_slot)])  # side B of the self pairs
             force = _spatial_forces(n_o, self._slot[sphere], slot_b, self._c[sphere], dphi[:, None] * n,
                                     np.ascontiguousarray(self._X[:, :, 3]), len(self._bodies))
-            body = np.nonzero(np.abs(force).sum(axis=(0, 2)))[0]
-            W = self.plant.world_frame()
-            J = np.array([
-                self.plant.CalcJacobianSpatialVelocity(self.ctx, JacobianWrtVariable.kQDot, self._frames[m],
-                                                       np.zeros(3), W, W)
-                for m in body
-            ])  # (bodies, 6, nq)
-            grads = np.einsum("gbr,brj->gj", force[:, body], J) @ dq_dx
+            g = _joint_gradients(force, self._X, self._joint_q, self._joint_revolute, self._joint_axis_C,
+                                 self._joint_origin_C, self._joint_child, self._affected, dq_dx.shape[0])
+            F_O = force[:, self._object_slot]  # the object moves with its own floating joint: its Jacobian
+            if F_O.any():
+                W = self.plant.world_frame()
+                g += F_O @ self.plant.CalcJacobianSpatialVelocity(
+                    self.ctx, JacobianWrtVariable.kQDot, self._frames[self._object_slot], np.zeros(3), W, W)
+            grads = g @ dq_dx
         return self._terms(phi, n_o, grads[0], grads[1], s)
 
 
