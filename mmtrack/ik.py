@@ -68,7 +68,10 @@ from mmtrack.scenario import Scenario
 from mmtrack.team import Team, add_team, initial_configuration
 
 GRASP_LEVER = 0.2  # m, spacing of the three grasp points
-GRASP_PROJECTION_STEPS = 3
+# Gauss-Newton steps at most: 3 left a budget's last iterate 18-150 mm off the grasp refused, and a team
+# falling behind its moving target never caught up (23 updates in a row on gen-s502-n4-k3); a step costs
+# one kinematics evaluation and only such iterates take more than two.
+GRASP_PROJECTION_STEPS = 8
 SNOPT_INFO_ITERATION_LIMIT = 32
 Route = Literal["analytic", "autodiff"]
 

@@ -275,6 +275,22 @@ def test_grasp_rows_and_object_term_match_finite_differences(ik):
         assert np.allclose(np.atleast_2d(e[grad]), fd, atol=tol, rtol=1e-6), value
 
 
+def test_grasp_projection_recovers_a_far_iterate(ik):
+    """An iterate a third of a metre off the grasp (where a budget can end while the team falls behind a
+    moving target) is projected back within the acceptance tolerance, not refused."""
+    from mmtrack.ik import _Solve
+
+    L = ik.layout
+    x0 = ik.x_of(ik.q_initial)
+    x = x0.copy()
+    x[L.robots] += np.random.default_rng(0).normal(scale=0.1, size=L.nr)
+    solve = _Solve(x_od=x0[L.p_WO], origin=x0, lower=ik.limits.lower, upper=ik.limits.upper, route="analytic",
+                   obstacles=False, self_pairs=False)
+    assert np.abs(ik._evaluate(solve, x, collision=False)["res"]).max() > 0.3
+    x_sol = ik._restore_grasp(solve, x)
+    assert np.abs(ik._evaluate(solve, x_sol, collision=False)["res"]).max() < 0.1 * GRASP_TOLERANCE
+
+
 def test_record_fields(passage_run):
     _, records = passage_run
     r = records[len(records) // 2]
