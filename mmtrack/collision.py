@@ -10,7 +10,7 @@ phi = k exp(4 alpha d_safe^2 - alpha (d + d_safe)^2). So phi(d_safe) = k, phi is
 decreasing for every d > -d_safe (its gradient always pushes a pair apart, hardest at
 contact, and still for penetrations up to d_safe), and it decays super-exponentially for far
 pairs. Without a decreasing w the plain Gaussian would pull pairs closer than d_safe inwards.
-Pairs farther than `Potential.cutoff` c (phi < 1e-4 k there) are dropped by a numpy screening, and
+Pairs farther than `Potential.cutoff` c (phi < 1e-4 k there) are dropped by a screening, and
 the IK sums phi less its tangent at c (`Potential.truncated`), which is zero with zero slope at c: a
 pair crossing the cutoff changes neither the cost nor its gradient. (The plain phi made the cost jump
 by 1e-4 k at every crossing; near convergence SNOPT's line search then stalled on the jumps, up to 60
@@ -165,7 +165,7 @@ def prepare_ik_geometry(team: Team) -> IKGeometry:
     """Register the IK's extra spheres and boxes in the team's SceneGraph and classify the geometry.
 
     Call after `add_team(..., collision='sphere')` and before building the diagram. The
-    collision terms query Drake pair by pair (after a numpy screening), so no filters are needed.
+    collision terms query Drake pair by pair (after the double-valued screening), so no filters are needed.
     """
     plant, sg = team.plant, team.scene_graph
     s = team.scenario
@@ -472,7 +472,7 @@ class DistanceTerms:
 @dataclass
 class _Screen:
     """The pairs within the cutoffs at one q (indices into `IKGeometry.gids` / obstacle boxes) and
-    their exact distances d (m), from the numpy screening; obstacle pairs, then self pairs."""
+    their exact distances d (m), from the screening; obstacle pairs, then self pairs."""
 
     obstacle: tuple[np.ndarray, np.ndarray, np.ndarray]  # (sphere, obstacle box, d)
     spheres: tuple[np.ndarray, np.ndarray, np.ndarray]  # sphere-sphere self pairs (a, b, d)
@@ -525,7 +525,7 @@ class PairCache:
 
 
 class _Distances:
-    """Common part of both routes: numpy screening on the double plant, and the sums of phi."""
+    """Common part of both routes: the screening on the double plant, and the sums of phi."""
 
     def __init__(self, plant, plant_context, scene_graph, sg_context, geometry: IKGeometry,
                  potential: Potential, self_potential: Potential):
@@ -534,7 +534,6 @@ class _Distances:
         self.geometry = g = geometry
         self.potential, self.self_potential = potential, self_potential
         self._bodies = list({b.index(): b for b in g.bodies}.values())
-        self._frames = [b.body_frame() for b in self._bodies]
         self._body_index = [int(b.index()) for b in self._bodies]
         self._poses = plant.get_body_poses_output_port()
         slot = {b.index(): k for k, b in enumerate(self._bodies)}
@@ -688,6 +687,7 @@ class AnalyticDistances(_Distances):
                 if slot.get(int(b), len(self._bodies)) < len(self._bodies):
                     self._affected[k, slot[int(b)]] = True
         self._X = np.zeros((len(self._body_index), 3, 4))
+        self._object_frame = self._bodies[self._object_slot].body_frame()  # its floating joint: its Jacobian
         _joint_gradients(np.zeros((2, len(self._bodies), 6)), self._X, self._joint_q, self._joint_revolute,
                          self._joint_axis_C, self._joint_origin_C, self._joint_child, self._affected,
                          plant.num_positions())
@@ -722,11 +722,11 @@ class AnalyticDistances(_Distances):
                                     np.ascontiguousarray(self._X[:, :, 3]), len(self._bodies))
             g = _joint_gradients(force, self._X, self._joint_q, self._joint_revolute, self._joint_axis_C,
                                  self._joint_origin_C, self._joint_child, self._affected, dq_dx.shape[0])
-            F_O = force[:, self._object_slot]  # the object moves with its own floating joint: its Jacobian
+            F_O = force[:, self._object_slot]
             if F_O.any():
                 W = self.plant.world_frame()
                 g += F_O @ self.plant.CalcJacobianSpatialVelocity(
-                    self.ctx, JacobianWrtVariable.kQDot, self._frames[self._object_slot], np.zeros(3), W, W)
+                    self.ctx, JacobianWrtVariable.kQDot, self._object_frame, np.zeros(3), W, W)
             grads = g @ dq_dx
         return self._terms(phi, n_o, grads[0], grads[1], s)
 
