@@ -24,7 +24,7 @@ def quick_dict() -> dict:
 def test_shipped_scenarios_load():
     for path in sorted(DATA.glob("*.yaml")):
         s = load_scenario(path)
-        assert s.team.n_robots in (2, 3, 4)
+        assert 2 <= s.team.n_robots <= 6
         assert s.task.formula.strip()
 
 

@@ -31,7 +31,9 @@ from pydrake.visualization import VisualizationConfig
 from mmtrack.config.errors import ScenarioError
 from mmtrack.config.formats import check_moves, upgrade
 from mmtrack.config.notebook import scenario_path, shipped_scenarios
+from mmtrack.core import layout
 from mmtrack.core.atomic import atomic_file
+from mmtrack.core.layout import Layout
 from mmtrack.core.shapes import FIELDS_CONFIG, SHAPES, ObstacleClearance, ObstacleShape
 from mmtrack.core.shapes import BoxShape as BoxShape  # an obstacle's `box`, built by scenarios in code
 
@@ -137,17 +139,22 @@ class BushingSpec:
 
 @dataclass(config=_STRICT)
 class TeamSpec:
-    """N mobile Pandas around the object.
+    """N mobile Pandas around the object (`mmtrack.model.formation`).
 
-    Robot i's base starts at `formation_radius` from the object centre, at bearing
-    `formation_angle_deg + 360 i / N`; its hand grasps the object's top face at
-    `grasp_radius` from the centre on the same bearing, pointing down.
+    `formation: ring`: robot i's base starts at `formation_radius` from the object centre, at bearing
+    `formation_angle_deg + 360 i / N`; its hand grasps the object's top face at `grasp_radius` from the
+    centre on the same bearing, pointing down. `formation: rows` (a beam for five or six): the robots
+    stand in two rows along the object's x-axis, ceil(N/2) on its +y side and the rest on its -y side,
+    `row_spacing` apart along x (the -y row staggered half a spacing when it is the shorter), each base
+    `formation_radius` and its grasp `grasp_radius` from the object's x-axis, facing the object.
     """
 
-    n_robots: int = Field(ge=2, le=4)
+    n_robots: int = Field(ge=2, le=6)
+    formation: Literal["ring", "rows"] = "ring"
     formation_radius: float = Field(default=0.8, gt=0)
     formation_angle_deg: float = 0.0
     grasp_radius: float = Field(default=0.18, ge=0)
+    row_spacing: float = Field(default=0.8, gt=0)  # m along the object's x-axis between neighbours of a row
     base: BaseSpec = field(default_factory=BaseSpec)
     grasp_model: Literal["implicit_bushing", "bushing", "weld"] = "implicit_bushing"
     bushing: BushingSpec = field(default_factory=BushingSpec)
@@ -768,8 +775,15 @@ def check_world(s: Scenario) -> None:
     if dt > dt_max:
         raise ScenarioError("simulation.plant.time_step", f"{dt:g} s exceeds {dt_max:.3g} s, the largest step the "
                             f"{s.team.grasp_model} grasp stays stable with (see mmtrack.config.scenario.max_time_step)")
-    th = math.radians(s.team.formation_angle_deg) + 2 * np.pi * np.arange(s.team.n_robots) / s.team.n_robots
-    r = s.team.grasp_radius
-    if (np.any(np.abs(r * np.cos(th)) > 0.5 * s.object.size[0])
-            or np.any(np.abs(r * np.sin(th)) > 0.5 * s.object.size[1])):
-        raise ScenarioError("team.grasp_radius", "grasp points lie outside the object's top face")
+    g = team_layout(s.team).grasp_O
+    if np.any(np.abs(g[:, 0]) > 0.5 * s.object.size[0]) or np.any(np.abs(g[:, 1]) > 0.5 * s.object.size[1]):
+        field = "team.row_spacing" if s.team.formation == "rows" and np.any(np.abs(g[:, 0]) > 0.5 * s.object.size[0]) \
+            else "team.grasp_radius"
+        raise ScenarioError(field, "grasp points lie outside the object's top face")
+
+
+def team_layout(team: TeamSpec) -> Layout:
+    """The team's nominal layout in the object frame (`mmtrack.core.layout`)."""
+    if team.formation == "rows":
+        return layout.rows(team.n_robots, team.formation_radius, team.grasp_radius, team.row_spacing)
+    return layout.ring(team.n_robots, team.formation_radius, team.grasp_radius, team.formation_angle_deg)

@@ -18,6 +18,7 @@ import pandas as pd
 from mmtrack.config.scenario import Scenario
 from mmtrack.core.geometry import closest_points, segments_cross
 from mmtrack.core.hold import held_values
+from mmtrack.model.formation import team_radius
 from mmtrack.model.proximity import Proximity
 from mmtrack.model.team import Team
 from mmtrack.planning.references import PlanSamples
@@ -121,12 +122,12 @@ class Actuation:
 
     def frame(self) -> pd.DataFrame:
         """actuation.csv: t, then robot{i}_{joint}_commanded and _applied."""
-        df = pd.DataFrame({"t": self.t})
+        cols = {"t": self.t}
         for i in range(len(self.limit) // 10):
             for j, name in enumerate(JOINT_NAMES):
-                df[f"robot{i}_{name}_commanded"] = self.commanded[:, 10 * i + j]
-                df[f"robot{i}_{name}_applied"] = self.applied[:, 10 * i + j]
-        return df
+                cols[f"robot{i}_{name}_commanded"] = self.commanded[:, 10 * i + j]
+                cols[f"robot{i}_{name}_applied"] = self.applied[:, 10 * i + j]
+        return pd.DataFrame(cols)
 
 
 def actuation(result: ClosedLoopResult) -> Actuation:
@@ -160,10 +161,10 @@ class Passage:
 def passages(scenario: Scenario, log: pd.DataFrame, distances: DistanceSeries) -> list[Passage]:
     """Every crossing of a gap narrower than the nominal formation's diameter by the executed
     object path, in time order; "there" is while the object is within the formation's reach
-    (formation radius + base radius + 0.5 m) of the gap's middle."""
+    (team radius + base radius + 0.5 m, `formation.team_radius`) of the gap's middle."""
     team = scenario.team
-    narrow = 2 * (team.formation_radius + team.base.radius)
-    reach = team.formation_radius + team.base.radius + 0.5
+    narrow = 2 * (team_radius(scenario) + team.base.radius)
+    reach = team_radius(scenario) + team.base.radius + 0.5
     p, t = log[["object_x", "object_y"]].to_numpy(), log.t.to_numpy()
     out = []
     obstacles = scenario.obstacles

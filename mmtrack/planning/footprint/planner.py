@@ -107,7 +107,7 @@ def _report(pr: Problem, sol: Solution, t_start: float) -> FootprintReport:
         min_base_distance_m=float(d.min()),
         max_base_step_m=float(np.abs(np.diff(b, axis=0)).max()),
         step_bound_m=pr.eta,
-        max_centroid_error_m=float(np.linalg.norm(b.mean(axis=1) - pr.p[:, :2], axis=1).max()),
+        max_centroid_error_m=float(np.linalg.norm(b.mean(axis=1) - pr.c, axis=1).max()),
         max_grasp_distance_m=float(np.linalg.norm(b - pr.g, axis=-1).max()),
         min_object_distance_m=float(np.linalg.norm(b - pr.p[:, None, :2], axis=-1).min()),
         max_height_error_m=float(np.abs(pr.z_ref - pr.params.kappa * d.mean(axis=1) - pr.p[:, 2]).max()),
@@ -123,9 +123,9 @@ def _report(pr: Problem, sol: Solution, t_start: float) -> FootprintReport:
 
 
 def facing_yaw(pr: Problem, b: np.ndarray) -> np.ndarray:
-    """Holonomic yaw (K+1, N) rad: each base's x-axis towards the object centre (the arm's mounting
-    convention of `mmtrack.model.formation.nominal_base_yaws`), unwrapped in time."""
-    to_obj = pr.p[:, None, :2] - b
+    """Holonomic yaw (K+1, N) rad: each base's x-axis towards its anchor, the object centre in a ring (the
+    arm's mounting convention of `mmtrack.model.formation.nominal_base_yaws`), unwrapped in time."""
+    to_obj = pr.anchors - b
     return np.unwrap(np.arctan2(to_obj[..., 1], to_obj[..., 0]), axis=0)
 
 

@@ -12,7 +12,15 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from mmtrack.config.scenario import FootprintParams, Scenario
 from mmtrack.core.shapes import SuperEllipse
-from mmtrack.model.formation import R_WO_yaw, grasp_points_O, nominal_base_positions, pair_distances
+from mmtrack.model.formation import (
+    R_WO_yaw,
+    anchor_offsets_O,
+    centroid_offset_W,
+    grasp_points_O,
+    nominal_base_positions,
+    pair_distances,
+    team_radius,
+)
 from mmtrack.planning.footprint.superellipses import scenario_superellipses
 
 # m beyond the nominal formation radius within which an obstacle's rows (12e) are written at a step, and
@@ -41,6 +49,8 @@ class Problem:
     hi: np.ndarray
     b0: np.ndarray  # (N, 2) nominal start formation, (12f)
     g: np.ndarray  # (K+1, N, 2) grasp points in the world, the object at p_WO(t_k) with its start yaw
+    c: np.ndarray  # (K+1, 2) the centroid target of (12b), (12g): p_WO,xy(t_k) plus the formation's offset
+    anchors: np.ndarray  # (K+1, N, 2) what each base faces: p_WO,xy(t_k) in a ring (`formation.anchor_offsets_O`)
 
     @property
     def K(self) -> int:
@@ -49,7 +59,7 @@ class Problem:
     @property
     def crossing_steps(self) -> int:
         """Steps a base needs to cross the formation (its diameter at the step bound eta)."""
-        return math.ceil(2 * self.scenario.team.formation_radius / self.eta)
+        return math.ceil(2 * team_radius(self.scenario) / self.eta)
 
 
 def build_problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int) -> Problem:
@@ -75,6 +85,8 @@ def build_problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int) -
         np.array([ws.x[0] + r, ws.y[0] + r]), np.array([ws.x[1] - r, ws.y[1] - r]),
         nominal_base_positions(scenario, p[0, :2]),
         p[:, None, :2] + grasp_points_O(scenario)[:, :2] @ R.T,
+        p[:, :2] + centroid_offset_W(scenario),
+        p[:, None, :2] + anchor_offsets_O(scenario) @ R.T,
     )
 
 
@@ -86,7 +98,7 @@ def pair_vectors(B: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def near_obstacles(pr: Problem, k: int) -> list[int]:
     """Obstacles whose super-ellipse is within reach of the bases at step k (`REACH_SLACK`)."""
-    reach = pr.scenario.team.formation_radius + REACH_SLACK
+    reach = team_radius(pr.scenario) + REACH_SLACK
     return [ell for ell, se in enumerate(pr.ses) if np.all(np.abs(pr.p[k, :2] - se.center) <= se.semi_axes + reach)]
 
 

@@ -45,7 +45,7 @@ def _add_window_rows(prog: MathematicalProgram, pr: Problem, ks: int, ke: int, a
     n = ke - ks + 1
     prog.AddBoundingBoxConstraint(np.tile(pr.lo, N * n), np.tile(pr.hi, N * n), x.ravel())  # workspace
     if ke == K:
-        prog.AddLinearEqualityConstraint(centroid_map(N), pr.p[K, :2], x[-1])  # line_passage:final
+        prog.AddLinearEqualityConstraint(centroid_map(N), pr.c[K], x[-1])  # line_passage:final
     step = np.hstack([-np.eye(2 * N), np.eye(2 * N)])
     eta = np.full(2 * N, pr.eta)
     cost = pair_cost(pr)

@@ -89,7 +89,7 @@ def step_rows(pr: Problem, k: int, ses: list[SuperEllipse]):
     c_l = np.array([se.center for se in ses]).reshape(-1, 2)
     s_l = np.array([se.semi_axes for se in ses]).reshape(-1, 2)
     n = prm.superellipse_exponent
-    p_xy = pr.p[k, :2]
+    p_xy = pr.c[k]
     reach = prm.formulation == "reach"
     z_rows = 1 if k < pr.K and prm.formulation == "paper" else 0  # the centroid at K is the equality line_passage:final
 

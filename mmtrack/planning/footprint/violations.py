@@ -30,7 +30,7 @@ def violations(pr: Problem, b: np.ndarray, th: np.ndarray | None) -> dict[str, n
     F = np.stack([se.F(b) - se.rho for se in pr.ses], axis=-1) if pr.ses else np.zeros(b.shape[:2] + (0,))
     d = np.linalg.norm(b[:, pr.pairs[:, 0]] - b[:, pr.pairs[:, 1]], axis=-1)  # (K+1, P)
     z_obj = pr.z_ref - prm.kappa * d.mean(axis=1)
-    cen = np.linalg.norm(b.mean(axis=1) - pr.p[:, :2], axis=1)
+    cen = np.linalg.norm(b.mean(axis=1) - pr.c, axis=1)
     out = {
         "obstacle": np.maximum(-F / np.array([se.rho for se in pr.ses]), 0.0),  # relative to rho
         "base distance": np.maximum(prm.min_base_distance - d, 0.0),

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy.optimize import minimize
 
-from mmtrack.model.formation import nominal_base_positions
+from mmtrack.model.formation import nominal_base_positions, team_radius
 from mmtrack.planning.footprint.problem import Problem, centroid_map, near_obstacles
 from mmtrack.planning.footprint.rows import step_rows
 from mmtrack.planning.footprint.violations import TOL, out_of_time
@@ -22,8 +22,8 @@ from mmtrack.planning.footprint.violations import TOL, out_of_time
 # rows): a start that reaches it is judged by its last iterate's violation.
 _SLSQP_ITERATIONS = 200
 # m: random starts of the search for the arrangement a step needs are drawn uniformly in the square of
-# this half-width around the object, which holds the nominal formation (formation_radius 0.75 m in the
-# shipped scenarios and generated worlds).
+# this half-width (or the team's radius, if larger) around the object, which holds the nominal formation
+# (formation_radius 0.75 m in the shipped ring scenarios and generated worlds).
 _START_SPREAD = 1.0
 
 
@@ -40,7 +40,7 @@ def _slsqp_rows(pr: Problem, k: int) -> list[dict]:
              "jac": lambda z: np.vstack([fun(z)[1][lo], -fun(z)[1][hi]])}]
     if k == pr.K:  # line_passage:final
         avg = centroid_map(pr.N)
-        cons.append({"type": "eq", "fun": lambda z: avg @ z - pr.p[pr.K, :2], "jac": lambda z: avg})
+        cons.append({"type": "eq", "fun": lambda z: avg @ z - pr.c[pr.K], "jac": lambda z: avg})
     return cons
 
 
@@ -72,7 +72,8 @@ def needed_arrangement(pr: Problem, k: int, near: np.ndarray) -> np.ndarray | No
     """Bases (N, 2) satisfying step k's rows regardless of the step bound: from `near`, then from
     `footprint.march_starts` random starts around the object (seeded by k); None if none is found."""
     rng = np.random.default_rng(k)
-    starts = [pr.p[k, :2] + rng.uniform(-_START_SPREAD, _START_SPREAD, near.shape)
+    spread = max(_START_SPREAD, team_radius(pr.scenario))
+    starts = [pr.p[k, :2] + rng.uniform(-spread, spread, near.shape)
               for _ in range(pr.params.march_starts)]
     for start in [near] + starts:
         worst, bases = arrangement(pr, k, start, start, bounded=False)
