@@ -196,17 +196,27 @@ def saturation_study(arm: Arm, law: ControlLaw, joint_errors: list[float] = (0.0
 @dataclass(frozen=True)
 class LinearModel:
     """The closed loop linearised at q_des with qdot = 0 (gravity cancels exactly under the
-    paper's law): x = (e, edot), xdot = A x + B w. Valid for small errors."""
+    paper's law): x = (e, edot), M eddot + D edot + K e = w, xdot = A x + B w. Valid for small
+    errors. `kp`, `kv` are the diagonals of K and D, or (for a coupled loop, e.g. the grasped
+    team of `mmtrack.evaluation.iss`) the full matrices."""
 
     M: np.ndarray
     kp: np.ndarray
     kv: np.ndarray
 
     @property
+    def K(self) -> np.ndarray:
+        return np.diag(self.kp) if np.ndim(self.kp) == 1 else np.asarray(self.kp)
+
+    @property
+    def D(self) -> np.ndarray:
+        return np.diag(self.kv) if np.ndim(self.kv) == 1 else np.asarray(self.kv)
+
+    @property
     def A(self) -> np.ndarray:
-        n = len(self.kp)
-        Minv = np.linalg.inv(self.M)
-        return np.block([[np.zeros((n, n)), np.eye(n)], [-Minv * self.kp, -Minv * self.kv]])
+        n = len(self.M)
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(self.M, self.K),
+                                                         -np.linalg.solve(self.M, self.D)]])
 
     @property
     def B(self) -> np.ndarray:
@@ -218,16 +228,18 @@ class LinearModel:
         return float(-np.max(np.linalg.eigvals(self.A).real))
 
     def steady_error(self, w: np.ndarray) -> np.ndarray:
-        """e for a constant w: K_p^-1 w (exact for the nonlinear loop too)."""
-        return np.asarray(w) / self.kp
+        """e for a constant w: K^-1 w (exact for the nonlinear single-arm loop too)."""
+        return np.linalg.solve(self.K, np.asarray(w, float))
+
+    def sinusoid_response(self, d: SinusoidalDisturbance) -> np.ndarray:
+        """Complex amplitude z (n,) of the steady e(t) = Im(z e^{j omega t}) for w = a sin(2 pi f t + phi):
+        z = H(j omega) a e^{j phi}, H = (K - omega^2 M + j omega D)^-1; edot's is j omega z."""
+        om = 2 * np.pi * d.frequency_hz
+        return np.linalg.solve(self.K - om**2 * self.M + 1j * om * self.D, d.amplitude * np.exp(1j * d.phase))
 
     def sinusoid_peak(self, d: SinusoidalDisturbance, phases: int = 360) -> float:
         """max_t ||e(t)||_2 in steady state for w = a sin(2 pi f t + phi): e = Im(H(j omega) a e^{j(omega t + phi)})."""
-        om = 2 * np.pi * d.frequency_hz
-        H = np.linalg.inv(np.diag(self.kp) - om**2 * self.M + 1j * om * np.diag(self.kv))
-        z = H @ (d.amplitude * np.exp(1j * d.phase))
-        th = np.linspace(0, 2 * np.pi, phases, endpoint=False)
-        return float(np.max(np.linalg.norm(np.imag(np.outer(np.exp(1j * th), z)), axis=1)))
+        return sinusoid_peak_norm(self.sinusoid_response(d), phases)
 
     def peak_to_peak_bound(self, amplitude: np.ndarray) -> float:
         """Bound on ultimate ||e||_2 for any w with |w_k(t)| <= a_k: ||(sum_k ||h_jk||_1 a_k)_j||_2,
@@ -235,18 +247,38 @@ class LinearModel:
         return float(np.linalg.norm(self.impulse_l1() @ np.asarray(amplitude, float)))
 
     def impulse_l1(self) -> np.ndarray:
-        """(n, n) matrix of integral_0^inf |h_jk(t)| dt, by exact discretisation of exp(A t)."""
-        A, n = self.A, len(self.kp)
+        """(n, n) matrix of integral_0^inf |h_jk(t)| dt (`impulse_l1_state`'s e rows)."""
+        return self.impulse_l1_state()[: len(self.M)]
+
+    def impulse_l1_state(self) -> np.ndarray:
+        """(2n, n) matrix of integral_0^inf |h_jk(t)| dt for x = (e, edot), by exact discretisation of
+        exp(A t) on a grid of steps 0.05 / |lambda| for the fastest modes not yet decayed (by e^-40)
+        out to 30 / rate, trapezoidal."""
+        A = self.A
         lam = np.linalg.eigvals(A)
-        dt = min(1e-4, 0.05 / np.max(np.abs(lam)))
-        steps = int(math.ceil(30.0 / self.rate / dt))
-        Phi = scipy.linalg.expm(A * dt)
-        X = self.B
-        total = 0.5 * np.abs(X[:n])
-        for _ in range(steps):
-            X = Phi @ X
-            total += np.abs(X[:n])
-        return total * dt
+        X, t, horizon = self.B, 0.0, 30.0 / self.rate
+        total, last = np.zeros_like(X), np.abs(X)
+        while t < horizon:
+            dt = min(1e-4, 0.05 / np.max(np.abs(lam)[-lam.real * t < 40.0]))
+            # dt may double once every mode that needs a step under 2 dt has decayed (never above 1e-4 s)
+            fast = lam[np.abs(lam) > 0.025 / dt]
+            t_end = float(np.max(40.0 / -fast.real)) if len(fast) else horizon
+            t_end = horizon if t_end <= t or dt == 1e-4 else min(t_end, horizon)
+            Phi = scipy.linalg.expm(A * dt)
+            for _ in range(max(1, int(math.ceil((t_end - t) / dt)))):
+                X = Phi @ X
+                now = np.abs(X)
+                total += 0.5 * dt * (last + now)
+                last = now
+                t += dt
+        return total
+
+
+def sinusoid_peak_norm(z: np.ndarray, phases: int = 360) -> float:
+    """max over t of ||Im(z e^{j theta})||_2, theta over `phases` points of a period: the peak 2-norm of a
+    steady sinusoidal response of complex amplitude z."""
+    th = np.linspace(0, 2 * np.pi, phases, endpoint=False)
+    return float(np.max(np.linalg.norm(np.imag(np.outer(np.exp(1j * th), z)), axis=1)))
 
 
 def linearise(arm: Arm, law: ControlLaw, q_des: np.ndarray | None = None) -> LinearModel:
@@ -368,12 +400,18 @@ def multirate_study(
 @dataclass
 class TeamRun:
     """Samples of a team simulation: t (K,), joint error ||q - r(t)||_2 (K,), object position
-    p_O and its reference (K, 3), world frame (m)."""
+    p_O and its reference (K, 3), world frame (m); the robots' q, its reference r(t) (`q_ref`), v and
+    the actuation tau the plant applied over the step before (effort limits included), (K, 10 N) each,
+    robot-major paper order."""
 
     t: np.ndarray
     joint_error: np.ndarray
     p_O: np.ndarray
     p_O_ref: np.ndarray
+    q: np.ndarray
+    q_ref: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
 
 
 def simulate_team(
@@ -405,17 +443,19 @@ def simulate_team(
     ApplySimulatorConfig(scenario.simulation.simulator, sim)
     ctx = sim.get_mutable_context()
     held.initialize(ctx)
-    pctx = plant.GetMyContextFromRoot(ctx)
+    pctx, sctx = plant.GetMyContextFromRoot(ctx), station.GetMyContextFromRoot(ctx)
     p0 = plant.EvalBodyPoseInWorld(pctx, team.object_body).translation().copy()
-    ts, errs, ps = [], [], []
-    for t in np.arange(0.0, duration + 1e-9, sample_dt):
-        sim.AdvanceTo(t)
-        ts.append(t)
-        errs.append(np.linalg.norm(plant.GetPositions(pctx)[team.q_indices] - ref(t)))
+    t = np.arange(0.0, duration + 1e-9, sample_dt)
+    qs, vs, us, ps = [], [], [], []
+    for tk in t:
+        sim.AdvanceTo(tk)
+        qs.append(plant.GetPositions(pctx)[team.q_indices])
+        vs.append(plant.GetVelocities(pctx)[team.v_indices])
+        us.append(station.GetOutputPort("actuation").Eval(sctx)[team.actuator_indices])
         ps.append(plant.EvalBodyPoseInWorld(pctx, team.object_body).translation().copy())
-    t = np.array(ts)
+    q, r = np.array(qs), np.array([ref(tk) for tk in t])
     p_ref = p0 + np.outer(0.5 * (1 - np.cos(2 * np.pi * t / period)), [amplitude, 0.0, 0.0])
-    return TeamRun(t, np.array(errs), np.array(ps), p_ref)
+    return TeamRun(t, np.linalg.norm(q - r, axis=1), np.array(ps), p_ref, q, r, np.array(vs), np.array(us))
 
 
 def _with_feedforward(params: ControllerParams, on: bool) -> ControllerParams:

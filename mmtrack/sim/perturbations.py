@@ -47,17 +47,23 @@ def _stream_seed(seed: int, stream: int) -> int:
     return int(np.random.SeedSequence((seed, stream)).generate_state(1)[0])
 
 
+def input_disturbance(params: PerturbationsParams, n_robots: int) -> Disturbance | None:
+    """The section's w(t) on the robots' coordinates (10 N,, robot-major paper order), None when it is off."""
+    d = params.input_disturbance
+    bounds = np.tile([d.base_xy, d.base_xy, d.base_yaw] + [d.joints] * 7, n_robots)
+    if d.kind == "none" or not bounds.any():
+        return None
+    return make_disturbance(d.kind, len(bounds), bounds, frequency_hz=d.frequency_hz,
+                            seed=_stream_seed(params.seed, _DISTURBANCE), bandwidth_hz=d.bandwidth_hz)
+
+
 class Perturbations:
     """The `perturbations` section for one team at the plant step `time_step` (s): which kinds are on,
     their signals, and the report of a run."""
 
     def __init__(self, params: PerturbationsParams, team: Team, time_step: float):
         self.params, self.team, self.time_step = params, team, time_step
-        d = params.input_disturbance
-        bounds = np.tile([d.base_xy, d.base_xy, d.base_yaw] + [d.joints] * 7, team.n)  # paper order
-        self.disturbance: Disturbance | None = None if d.kind == "none" or not bounds.any() else make_disturbance(
-            d.kind, len(bounds), bounds, frequency_hz=d.frequency_hz, seed=_stream_seed(params.seed, _DISTURBANCE),
-            bandwidth_hz=d.bandwidth_hz)
+        self.disturbance = input_disturbance(params, team.n)
         push, steady = params.object_push, params.object_force
         self.pushes = push.duration_s > 0 and any(push.force + push.torque)
         self.wrench_on = self.pushes or any(steady.force + steady.torque)
