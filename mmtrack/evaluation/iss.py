@@ -36,8 +36,10 @@ argument no longer holds (`mmtrack.evaluation.lyapunov.saturation_study` shows w
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex
@@ -227,3 +229,26 @@ def linear_limits(study: pd.DataFrame) -> dict[str, float]:
     def first(rows: pd.DataFrame) -> float:
         return float(rows.w_bar.min()) if len(rows) else float("inf")
     return {"saturated": first(study[study.saturated_share > 0]), "exceeded": first(study[study.ratio > 1])}
+
+
+def plot_study(studies: dict[str, pd.DataFrame]) -> plt.Figure:
+    """Measured against predicted ultimate bound of e per group (columns) for each kind's study
+    (rows, `iss_team_study`), log-log against w_bar; the first w_bar with saturated actuators marked."""
+    fig, axes = plt.subplots(len(studies), len(GROUPS), figsize=(4.2 * len(GROUPS), 3.2 * len(studies)),
+                             squeeze=False)
+    for row, (kind, study) in zip(axes, studies.items()):
+        on = study[study.w_bar > 0]
+        onset = linear_limits(on)["saturated"]
+        for ax, group in zip(row, GROUPS):
+            g = on[on.group == group]
+            ax.loglog(g.w_bar, g.predicted, "k--", label="predicted (team, any w)")
+            if g.expected.notna().any():
+                ax.loglog(g.w_bar, g.expected, "x:", c="C1", label=f"linear, this {kind} w")
+            ax.loglog(g.w_bar, g.predicted_robot, ":", c="0.6", label="one robot alone")
+            ax.loglog(g.w_bar, g.measured, "o-", c="C0", label="measured")
+            if math.isfinite(onset):
+                ax.axvline(onset, c="C3", lw=0.8, label=f"actuators at limits ({onset:g})")
+            ax.set(title=f"{kind}: {group}", xlabel="w_bar [N m, N]", ylabel=f"ultimate |e| [{UNITS[group]}]")
+        row[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
