@@ -75,3 +75,10 @@ def test_the_team_model_bounds_its_own_steady_error_and_refuses_a_weld(quick):
     assert set(GROUPS) == {"arm", "base_xy", "base_yaw"}
     with pytest.raises(ValueError, match="team.grasp_model"):
         team_linear_model(scenario_with(read_yaml("quick"), {"team.grasp_model": "weld"}))
+
+
+def test_the_difference_of_two_runs_separates_w_from_the_reference_tracking_error(quick):
+    """The formation translating 0.4 m: its own lag (cm at the bases) cancels, the response to w is the same."""
+    hold, moving = (_by(iss_team_study(quick, [4.0], "band_limited", amplitude=a), 4.0) for a in (0.0, 0.4))
+    assert moving.e_undisturbed.base_xy > 100 * moving.measured.base_xy
+    np.testing.assert_allclose(moving.measured, hold.measured, rtol=0.01)
