@@ -3,7 +3,8 @@ two formulations (`paper`: line_passage:centroid; `reach`: the reach band) on se
 feasibility, the bases' distances to their grasp points and to the object centre, and solve time.
 
 The object trajectories are the project's own stage 2 (MAPS^2 + smoothing, `mmtrack.planning.plan.plan_object`),
-planned once per seed; no re-planning here. Run: `.venv/bin/python benchmarks/footprint_scaling.py [--quick]`.
+planned once per seed; no re-planning here. Run: `.venv/bin/python benchmarks/footprint_scaling.py [--quick]
+[--unicycle]`.
 """
 from __future__ import annotations
 
@@ -43,9 +44,28 @@ def timed(scenario, p_WO, report=solver_report, time_format="7.2f", **footprint)
     return f"{r.total_time_s:{time_format}} s  {report(r)}"
 
 
+def unicycles(base, p_WO) -> None:
+    """Unicycle bases on quick.yaml and on the paper's world: plan time (wall and this process's CPU, which
+    a loaded machine does not inflate), SNOPT's time and the plan's unicycle residual."""
+    quick = load_scenario(DATA / "quick.yaml")
+    for name, s, p in (("quick", quick, plan_object(quick).object_trajectory), ("paper", base, p_WO)):
+        for tol in (1e-6, 1e-3):
+            cpu = time.process_time()
+            row = timed(s, p, unicycle_report, holonomic=False, unicycle_optimality_tolerance=tol, time_budget_s=900)
+            print(f"{name} scenario, unicycle bases, optimality tolerance {tol:g}: {row}; "
+                  f"CPU {time.process_time() - cpu:.1f} s")
+
+
+def unicycle_report(r) -> str:
+    """`solver_report` and the plan's unicycle residual and largest yaw step."""
+    return (f"{solver_report(r)}, unicycle residual {r.max_unicycle_residual_m:.1e} m, "
+            f"yaw step <= {r.max_yaw_step_rad:.2f} rad")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer sizes")
+    ap.add_argument("--unicycle", action="store_true", help="the unicycle bases alone (quick and the paper's world)")
     args = ap.parse_args()
     base = load_scenario(DATA / "paper.yaml")
     p_WO = plan_object(base).object_trajectory
@@ -55,9 +75,10 @@ def main() -> None:
     for N in (2, 3) if args.quick else (2, 3, 4):
         team = dataclasses.replace(base.team, n_robots=N)
         print(f"K =  250, N = {N}: {timed(dataclasses.replace(base, team=team), p_WO)}")
-    if not args.quick:
-        quick = load_scenario(DATA / "quick.yaml")
-        print(f"quick scenario, unicycle bases: {timed(quick, plan_object(quick).object_trajectory, holonomic=False)}")
+    if not args.quick or args.unicycle:
+        unicycles(base, p_WO)
+    if args.unicycle:
+        return
     for seed in (0,) if args.quick else (0, 1, 2):
         p_seed = p_WO if seed == base.seed else plan_object(base, seed).object_trajectory
         for N in (2, 3, 4):

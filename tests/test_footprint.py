@@ -533,3 +533,19 @@ def test_a_long_run_of_steps_is_solved_in_windows():
     assert max(e - s_ + 1 for s_, e in windows) <= s.footprint.max_window_steps
     assert any(b[0] == a[1] + 2 for a, b in zip(windows, windows[1:]))  # a run was cut
     check_plan(s, p_WO, plan)
+
+
+@pytest.mark.slow
+def test_nonholonomic_paper_world_plans_from_the_holonomic_warm_start():
+    """The paper's world with unicycle bases: warm-started from the holonomic plan and solved in windows
+    (benchmarks/footprint_scaling.py --unicycle times it); unicycle-feasible to 1e-5 m, clear of every
+    super-ellipse, the yaw steps within the rate bound."""
+    s = with_footprint(load_scenario(DATA / "paper.yaml"), holonomic=False, time_budget_s=900)
+    p_WO = route("paper")
+    plan = plan_footprints(s, p_WO)
+    check_plan(s, p_WO, plan)
+    r = plan.report
+    assert r.max_unicycle_residual_m < 1e-5 and r.min_superellipse_margin > -1e-6
+    dt = plan.times[1] - plan.times[0]
+    assert r.max_yaw_step_rad <= math.radians(s.footprint.max_yaw_rate_deg) * dt + 1e-6
+    assert len(r.windows) > 1  # not one problem over all K steps

@@ -229,6 +229,10 @@ class FootprintParams:
     min_base_distance: float = Field(default=0.7, gt=0)
     holonomic: bool = True
     max_yaw_rate_deg: float = Field(default=45.0, gt=0)  # nonholonomic bases: |theta[k+1] - theta[k]| <= rate * T / K
+    # SNOPT's major optimality tolerance on unicycle windows (holonomic ones keep SNOPT's 1e-6): the plan stays
+    # feasible to 1e-6, only the formation cost (12a) is less polished; quick.yaml's footprint 21 s -> 1.6 s at
+    # 1e-3 (benchmarks/footprint_scaling.py --unicycle).
+    unicycle_optimality_tolerance: float = Field(default=1e-3, gt=0)
     # What anchors the bases to the object (mmtrack.planning.footprint): `paper` is eq_passage:opt as written,
     # the centroid within centroid_tolerance of the object (line_passage:centroid); `reach` replaces
     # that row by the reach band measured on the Panda (mmtrack.model.reach, benchmarks/reach_band.py):

@@ -22,7 +22,7 @@ from mmtrack.planning.footprint.errors import FootprintInfeasible, FootprintTime
 from mmtrack.planning.footprint.problem import Problem, build_problem
 from mmtrack.planning.footprint.result import FootprintPlan, FootprintReport
 from mmtrack.planning.footprint.solve import Solution, solve
-from mmtrack.planning.footprint.unicycle import motion_headings, unicycle_residual
+from mmtrack.planning.footprint.unicycle import motion_headings, path_headings, unicycle_residual
 from mmtrack.planning.footprint.violations import diagnose
 from mmtrack.planning.footprint.warm_start import carried_formation, march
 
@@ -88,11 +88,30 @@ def plan_on_knots(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int,
     b_warm, th = carried_formation(pr), motion_headings(pr)
     if pr.params.formulation == "reach" and pr.params.holonomic:
         b_warm = march(pr, b_warm, deadline)
+    if not pr.params.holonomic:
+        b_warm, th = unicycle_warm_start(scenario, p_WO, pr, deadline)
     sol = solve(pr, b_warm, th, deadline)
     if not sol.feasible:
         raise diagnose(pr, sol.b, sol.th, sol.failed or sol.status)
     yaw = facing_yaw(pr, sol.b) if sol.th is None else sol.th
     return FootprintPlan(pr.t, sol.b, yaw, sol.th is None, pr.ses, _report(pr, sol, t_start), pr.params.formulation)
+
+
+def unicycle_warm_start(scenario: Scenario, p_WO: PiecewisePolynomial, pr: Problem,
+                        deadline: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Unicycles' warm start (b (K+1, N, 2) m, theta (K+1, N) rad): the holonomic plan of the same problem
+    with the headings of its paths (`unicycle.path_headings`), which SNOPT finishes in a fraction of the
+    time it takes from the carried formation (quick.yaml: 0.6 s against 1.6 s; benchmarks/footprint_scaling.py);
+    the carried formation with the object's headings where the holonomic problem has no plan."""
+    holo = replace(scenario, footprint=replace(scenario.footprint, holonomic=True))
+    pr_h = build_problem(holo, p_WO, pr.K)
+    b = carried_formation(pr_h)
+    if pr_h.params.formulation == "reach":
+        b = march(pr_h, b, deadline)
+    sol = solve(pr_h, b, motion_headings(pr_h), deadline)
+    if not sol.feasible:
+        return carried_formation(pr), motion_headings(pr)
+    return sol.b, path_headings(sol.b, pr.yaw_step)
 
 
 def _report(pr: Problem, sol: Solution, t_start: float) -> FootprintReport:

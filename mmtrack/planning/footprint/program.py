@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, SnoptSolver
+from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 
 from mmtrack.core.evaluators import drake_evaluator
 from mmtrack.planning.footprint.problem import Problem, centroid_map
@@ -25,7 +25,7 @@ class WindowSolution:
     """SNOPT's answer on one window."""
 
     b: np.ndarray  # (ke - ks + 1, N, 2) m, world frame
-    th: np.ndarray | None  # (K+1, N) rad, unicycle headings
+    th: np.ndarray | None  # (K+1, N) rad, unicycle headings: the given ones with the window's solved
     success: bool
     status: str  # "SNOPT info <code>"
     cost: float
@@ -65,18 +65,24 @@ def solve_window(pr: Problem, ks: int, ke: int, active: list[set[int]], b: np.nd
                  th: np.ndarray) -> WindowSolution:
     """SNOPT on eq_passage:opt over steps ks..ke from b (K+1, N, 2) (and headings th (K+1, N) for
     unicycles); b[ks - 1] (and b[ke + 1] if ke < K) stay as given."""
-    N, K = pr.N, pr.K
+    N = pr.N
     n = ke - ks + 1
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(n, 2 * N, "b")
-    th_var = None if pr.params.holonomic else prog.NewContinuousVariables(K + 1, N, "theta")
     _add_window_rows(prog, pr, ks, ke, active, b, x)
-    if th_var is not None:  # unicycles: the window is 1..K, b[0] fixed
-        add_unicycle_rows(prog, pr, b[0], x, th_var, th)
+    if not pr.params.holonomic:
+        k0, th_var = add_unicycle_rows(prog, pr, ks, ke, b, x, th)
     prog.SetInitialGuess(x, b[ks: ke + 1].reshape(n, 2 * N))
+    options = None
+    if not pr.params.holonomic:
+        options = SolverOptions()
+        options.SetOption(SnoptSolver.id(), "Major optimality tolerance", pr.params.unicycle_optimality_tolerance)
     t0 = time.perf_counter()
-    res = SnoptSolver().Solve(prog, prog.initial_guess(), None)
+    res = SnoptSolver().Solve(prog, prog.initial_guess(), options)
     elapsed = time.perf_counter() - t0
-    th_sol = None if th_var is None else res.GetSolution(th_var)
+    th_sol = None
+    if not pr.params.holonomic:
+        th_sol = th.copy()
+        th_sol[k0: ke + 1] = res.GetSolution(th_var)
     return WindowSolution(res.GetSolution(x).reshape(n, N, 2), th_sol, res.is_success(),
                           f"SNOPT info {res.get_solver_details().info}", float(res.get_optimal_cost()), elapsed)

@@ -42,13 +42,13 @@ def _round(pr: Problem, active: list[set[int]], b_warm: np.ndarray, th: np.ndarr
            deadline: float | None) -> Solution:
     """Every window from the warm start b_warm (K+1, N, 2), th (K+1, N), in order, each with the
     obstacle rows of `active`; a window sees the solutions of the ones before it as its fixed neighbours."""
-    b, th_sol = b_warm.copy(), None
+    b, th_sol = b_warm.copy(), None if pr.params.holonomic else th.copy()
     solve_time, cost, statuses, failed, n_vars = 0.0, 0.0, [], None, 0
-    cut = windows(pr, active, b_warm)
+    cut = windows(pr, active, b_warm, th_sol)
     for ks, ke in cut:
         if (late := out_of_time(pr, ks, ke, deadline)) is not None:
             raise late
-        w = solve_window(pr, ks, ke, active, b, th)
+        w = solve_window(pr, ks, ke, active, b, th_sol)
         b[ks: ke + 1] = w.b
         th_sol = w.th
         solve_time += w.time_s

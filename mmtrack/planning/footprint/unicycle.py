@@ -4,8 +4,10 @@ The step k -> k+1 is a straight drive along the mid-step heading psi = (theta[k]
   sin(psi) dx - cos(psi) dy = 0   (lateral displacement zero; driving backwards is allowed),
 a smooth equality SNOPT handles well and second-order accurate for the first-order-hold
 interpolation of positions and headings; |theta[k+1] - theta[k]| <= max_yaw_rate dt. theta[0] is
-free (the bases may turn in place before the start). Unicycles are solved as one window over
-steps 1..K with b[0] fixed (12f).
+free (the bases may turn in place before the start). The nominal formation carried along p_WO is a
+unicycle plan (every base translates with the object) with the headings of `motion_headings`, so
+unicycles are solved in the holonomic bases' windows (`mmtrack.planning.footprint.windows`): the steps
+near obstacles, each window's neighbouring positions and headings fixed.
 """
 from __future__ import annotations
 
@@ -17,22 +19,43 @@ from pydrake.solvers import MathematicalProgram
 from mmtrack.core.evaluators import drake_evaluator
 from mmtrack.planning.footprint.problem import Problem
 
-# m per step below which the object counts as standing still: its heading is undefined there and the
-# warm start keeps the last one.
-_STANDING = 1e-9
+# m per step below which a path counts as standing still: its heading is undefined there and the warm
+# start keeps the last one (the holonomic plan's bases stand still to about SNOPT's tolerance).
+_STANDING = 1e-4
+# Of the yaw step: how far the warm start's exact-unicycle headings may stray from the path's step
+# direction before they restart on it (`path_headings`).
+_STRAY = 0.25
+
+
+def path_headings(b: np.ndarray, yaw_step: float) -> np.ndarray:
+    """Warm-start headings (K+1, N) rad for base paths b (K+1, N, 2) m that make them a unicycle plan where
+    they turn slowly: each step's mid-step heading along the step's direction phi_k (unwrapped modulo pi:
+    a base may drive backwards; a standing step keeps the last), theta[0] = phi_0,
+    theta[k+1] = 2 phi_k - theta[k], unless that strays more than `_STRAY` of `yaw_step` from phi_k (after
+    a sharp turn the recursion would zigzag ever after): then theta[k+1] = phi_k, the row left to SNOPT."""
+    K, N = b.shape[0] - 1, b.shape[1]
+    out = np.zeros((K + 1, N))
+    for i in range(N):
+        dp = np.diff(b[:, i], axis=0)
+        moving = np.linalg.norm(dp, axis=1) > _STANDING
+        last = math.atan2(*dp[moving][0][::-1]) if moving.any() else 0.0
+        phi = np.zeros(K)
+        for k in range(K):
+            last = math.atan2(dp[k, 1], dp[k, 0]) if moving[k] else last
+            phi[k] = last
+        phi = np.unwrap(phi, period=np.pi)  # driving backwards is allowed: a reversal keeps the heading
+        out[0, i] = phi[0]
+        for k in range(K):
+            out[k + 1, i] = 2 * phi[k] - out[k, i]
+            if abs(out[k + 1, i] - phi[k]) > _STRAY * yaw_step:
+                out[k + 1, i] = phi[k]
+    return out
 
 
 def motion_headings(pr: Problem) -> np.ndarray:
-    """Warm-start headings (K+1, N) rad: every base along the object's motion, unwrapped in time."""
-    dp = np.diff(pr.p[:, :2], axis=0)
-    heading = np.zeros(pr.K + 1)
-    moving = np.linalg.norm(dp, axis=1) > _STANDING
-    last = math.atan2(*dp[moving][0][::-1]) if moving.any() else 0.0
-    for k in range(pr.K):
-        last = math.atan2(dp[k, 1], dp[k, 0]) if moving[k] else last
-        heading[k + 1] = last
-    heading[0] = heading[1]
-    return np.tile(np.unwrap(heading)[:, None], (1, pr.N))
+    """Warm-start headings (K+1, N) rad of the formation carried along p_WO (every base translates with the
+    object, `path_headings` of the object's path)."""
+    return np.tile(path_headings(pr.p[:, None, :2], pr.yaw_step), (1, pr.N))
 
 
 def unicycle_residual(b: np.ndarray, th: np.ndarray) -> np.ndarray:
@@ -62,19 +85,35 @@ def _unicycle_rows(N: int):
     return drake_evaluator(fun)
 
 
-def add_unicycle_rows(prog: MathematicalProgram, pr: Problem, b_start: np.ndarray, x: np.ndarray,
-                      th_var: np.ndarray, th: np.ndarray) -> None:
-    """To `prog` over the window 1..K (`x`, K x 2N) and headings `th_var` (K+1, N): b[0] = `b_start` (N, 2)
-    fixed (12f), the unicycle rows and the yaw-rate bounds of every step, the headings warm-started at `th`."""
+def _pinned(prog: MathematicalProgram, value: np.ndarray, name: str) -> np.ndarray:
+    """New variables fixed at `value` (a window's neighbours)."""
+    v = prog.NewContinuousVariables(len(value), name)
+    prog.AddBoundingBoxConstraint(value, value, v)
+    prog.SetInitialGuess(v, value)
+    return v
+
+
+def add_unicycle_rows(prog: MathematicalProgram, pr: Problem, ks: int, ke: int, b: np.ndarray, x: np.ndarray,
+                      th: np.ndarray) -> tuple[int, np.ndarray]:
+    """To `prog` over the window ks..ke (`x`, (ke - ks + 1) x 2N): headings theta[ks..ke] (and theta[0] if
+    ks = 1: it is free) warm-started at `th` (K+1, N), the unicycle rows and yaw-rate bounds of every step
+    into, within and out of the window, the neighbours b[ks - 1], theta[ks - 1] (and b[ke + 1],
+    theta[ke + 1] if ke < K) fixed as given in b (K+1, N, 2), th. Returns (first step of the headings,
+    the heading variables)."""
     N, K = pr.N, pr.K
-    b0 = prog.NewContinuousVariables(2 * N, "b0")
-    prog.AddBoundingBoxConstraint(b_start.ravel(), b_start.ravel(), b0)  # line_passage:init
-    prog.SetInitialGuess(b0, b_start.ravel())
-    b_all = np.vstack([b0[None], x])
+    k0 = ks - 1 if ks == 1 else ks
+    th_var = prog.NewContinuousVariables(ke - k0 + 1, N, "theta")
+    prog.SetInitialGuess(th_var, th[k0: ke + 1])
+    rows_b = {k: x[k - ks] for k in range(ks, ke + 1)}
+    rows_th = {k: th_var[k - k0] for k in range(k0, ke + 1)}
+    for k in (ks - 1, ke + 1):  # the fixed neighbours, as pinned variables (an evaluator takes variables only)
+        if 0 <= k <= K and k not in rows_th:
+            rows_b[k], rows_th[k] = _pinned(prog, b[k].ravel(), f"b{k}"), _pinned(prog, th[k], f"theta{k}")
+        elif 0 <= k <= K:
+            rows_b.setdefault(k, _pinned(prog, b[k].ravel(), f"b{k}"))  # b[0] with theta[0] free (12f)
     dth = np.hstack([-np.eye(N), np.eye(N)])
-    for k in range(1, K + 1):
-        prog.AddConstraint(_unicycle_rows(N), np.zeros(N), np.zeros(N),
-                           np.r_[b_all[k - 1], b_all[k], th_var[k - 1], th_var[k]], f"unicycle {k}")
-        prog.AddLinearConstraint(dth, np.full(N, -pr.yaw_step), np.full(N, pr.yaw_step),
-                                 np.r_[th_var[k - 1], th_var[k]])
-    prog.SetInitialGuess(th_var, th)
+    for k in range(ks, min(ke + 1, K) + 1):
+        z = np.r_[rows_b[k - 1], rows_b[k], rows_th[k - 1], rows_th[k]]
+        prog.AddConstraint(_unicycle_rows(N), np.zeros(N), np.zeros(N), z, f"unicycle {k}")
+        prog.AddLinearConstraint(dth, np.full(N, -pr.yaw_step), np.full(N, pr.yaw_step), z[4 * N:])
+    return k0, th_var

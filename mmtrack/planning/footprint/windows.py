@@ -6,7 +6,7 @@ neighbouring steps fixed: one SNOPT problem over all K steps spends its time on 
 directions (measured, paper scenario K = 250: 530 s as one problem, 9 s in windows). A run longer
 than `footprint.max_window_steps` is cut at steps whose warm start keeps every row, held fixed
 between its windows (a four-passage world's 295-step run: 460 s as one window, 28 s in five).
-Unicycles are one window over 1..K.
+Unicycles the same, their warm start a unicycle plan (`mmtrack.planning.footprint.unicycle`).
 """
 from __future__ import annotations
 
@@ -16,18 +16,18 @@ from mmtrack.planning.footprint.problem import Problem
 from mmtrack.planning.footprint.violations import TOL, violations
 
 
-def windows(pr: Problem, active: list[set[int]], b_warm: np.ndarray) -> list[tuple[int, int]]:
+def windows(pr: Problem, active: list[set[int]], b_warm: np.ndarray, th_warm: np.ndarray | None = None
+            ) -> list[tuple[int, int]]:
     """Windows [k_s, k_e] of steps to optimise: obstacles within reach (`active[k]` not empty) or a warm
-    start b_warm (K+1, N, 2) that breaks a constraint, padded by the steps a base needs to cross the
-    formation, cut by `split_run`; unicycles: all of 1..K."""
-    if not pr.params.holonomic:
-        return [(1, pr.K)]
-    v = violations(pr, b_warm, None)
+    start b_warm (K+1, N, 2) (unicycles: with headings th_warm (K+1, N)) that breaks a constraint, padded by
+    the steps a base needs to cross the formation, cut by `split_run`."""
+    v = violations(pr, b_warm, th_warm)
     # The warm start's worst violation per knot (every kind of row but the step bounds and the final
     # centroid) and per move k-1 -> k.
     knot = np.max([a.reshape(pr.K + 1, -1).max(axis=1, initial=0.0)
-                   for kind, a in v.items() if kind not in ("step", "final centroid")], axis=0)
-    move = v["step"].reshape(pr.K, -1).max(axis=1)
+                   for kind, a in v.items() if kind not in ("step", "unicycle", "yaw rate", "final centroid")], axis=0)
+    move = np.max([v[kind].reshape(pr.K, -1).max(axis=1) for kind in ("step", "unicycle", "yaw rate") if kind in v],
+                  axis=0)
     need = np.array([bool(a) for a in active]) | (knot > 0)
     need[1:] |= move > 0
     pad = pr.crossing_steps
