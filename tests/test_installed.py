@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from mmtrack import __version__
 from mmtrack.course.build import SOURCE_FILES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,7 +117,7 @@ def test_an_instructor_builds_a_course_from_a_folder_of_their_own(installed):
     bundle_03 = out / "autograder-03_footprint_planner.zip"  # one bundle per assignment of the course file
     assert bundle_03.stat().st_size > 0 and (out / "autograder" / "03_footprint_planner" / "seed").read_text() == "7\n"
     with zipfile.ZipFile(bundle_03) as bundle:
-        assert {"setup.sh", "run_autograder", "course.yaml", "hidden/superellipse.py", "mmtrack/pyproject.toml",
-                "mmtrack/course/course.yaml"} <= set(bundle.namelist())
+        assert {"setup.sh", "run_autograder", "course.yaml", "hidden/superellipse.py", "requirements/py3.11.txt",
+                f"wheels/mmtrack_drake-{__version__}-py3-none-any.whl"} <= set(bundle.namelist())
     student_03 = (out / "student" / "03_footprint_planner.ipynb").read_text()
     assert "your code here" in student_03 and "BEGIN SOLUTION" not in student_03

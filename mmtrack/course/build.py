@@ -11,7 +11,8 @@ answer between nbgrader's markers `### BEGIN SOLUTION` and `### END SOLUTION`. T
     DIR/instructor/solutions/       the solution files
     DIR/instructor/instructors.md   the instructor's notes (docs/instructors.md)
     DIR/autograder/NAME/            Gradescope's bundle of the course file's assignment NAME, zipped as
-    DIR/autograder-NAME.zip         DIR/autograder-NAME.zip: setup.sh, run_autograder, mmtrack's source,
+    DIR/autograder-NAME.zip         DIR/autograder-NAME.zip: setup.sh, run_autograder, mmtrack's wheel
+                                    (`wheels/`, built from the source), the project's locks (`requirements/`),
                                     `course.yaml` (the course file) and its checker files, `assignment`
                                     (NAME), `hidden/` (its exercises' hidden cases, from `hidden/` beside
                                     the course file: only here) and `seed`, the base of the per-student
@@ -21,6 +22,9 @@ from __future__ import annotations
 
 import re
 import shutil
+import subprocess
+import sys
+import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -33,7 +37,7 @@ from mmtrack.course.hidden import HiddenError, check_hidden, hidden_path
 
 BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
 PLACEHOLDER = 'raise NotImplementedError("your code here")'
-# What `pip install` of the bundled source needs.
+# What building the wheel needs.
 SOURCE_FILES = ("pyproject.toml", "README.md", "LICENSE", "mmtrack", "data", "notebooks", "requirements")
 PACKAGE_COURSE_FILES = ("course/__init__.py", "course/course.yaml")  # mmtrack.course.default: no solutions, no hidden
 
@@ -113,13 +117,28 @@ def _copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def _bundle(bundle: Path, source: Path, course: Course, assignment: Assignment, seed: int | None) -> None:
+def build_wheel(source: Path, out: Path) -> Path:
+    """mmtrack's wheel built from a copy of `source`'s package files (the source folder stays as it was),
+    written into `out`; a CourseError with pip's last lines if the build fails."""
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in (*SOURCE_FILES, *PACKAGE_COURSE_FILES):
+            _copy(source / name, Path(tmp) / name)
+        run = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "--wheel-dir", str(out),
+                              tmp], capture_output=True, text=True)
+    wheels = sorted(out.glob("mmtrack_drake-*.whl"))
+    if run.returncode != 0 or len(wheels) != 1:
+        raise CourseError(f"--source: building mmtrack's wheel failed: {(run.stderr or run.stdout).strip()[-500:]}")
+    return wheels[0]
+
+
+def _bundle(bundle: Path, wheel: Path, source: Path, course: Course, assignment: Assignment,
+            seed: int | None) -> None:
     """One assignment's Gradescope bundle in `bundle` (see the module docstring)."""
     for name in ("setup.sh", "run_autograder"):
         _copy(Path(str(resources.files("mmtrack.course") / "autograder" / name)), bundle / name)
         (bundle / name).chmod(0o755)
-    for name in (*SOURCE_FILES, *PACKAGE_COURSE_FILES):
-        _copy(source / name, bundle / "mmtrack" / name)
+    _copy(wheel, bundle / "wheels" / wheel.name)
+    _copy(source / "requirements", bundle / "requirements")
     shutil.copy2(course.path, bundle / "course.yaml")
     for path in assignment.checker_files:
         _copy(path, bundle / path.relative_to(course.path.parent.resolve()))
@@ -177,7 +196,9 @@ def build_course(source: Path, out: Path, seed: int | None = None, force: bool =
             for path in files.values():
                 shutil.copy2(path, tmp / "instructor" / "solutions" / path.name)
         shutil.copy2(source / "docs" / "instructors.md", tmp / "instructor" / "instructors.md")
+        wheel = build_wheel(source, tmp / "wheel")
         for a in course.assignments:
             bundle = tmp / "autograder" / a.name
-            _bundle(bundle, source, course, a, seed)
+            _bundle(bundle, wheel, source, course, a, seed)
             shutil.make_archive(str(tmp / f"autograder-{a.name}"), "zip", root_dir=bundle)
+        shutil.rmtree(tmp / "wheel")
