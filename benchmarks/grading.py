@@ -41,7 +41,7 @@ WRONG = {
     "superellipse": ("** 4", "** 2"),
     "add_centroid_constraint": ("<= eps**2", "<= eps"),
     "held_target": ('side="right"', 'side="left"'),
-    "loop_tuning": 'def loop_tuning():\n    return {"ik": {}, "controller": {}}  # the detuned defaults\n',
+    "loop_tuning": 'def loop_tuning(object_mass_kg):\n    return {}  # the detuned defaults\n',
 }
 SEED = 2026
 

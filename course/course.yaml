@@ -87,5 +87,7 @@ assignments:
       loop_tuning:
         checker: mmtrack.course.exercises.loop_tuning:check_loop_tuning
         points: 10
-        # The closed loop on data/quick.yaml (20 s simulated) grades in ~7 s on a 2-core machine (benchmarks/grading.py).
+        # Two closed loops on data/quick.yaml (20 s simulated each), the student's box and the hidden heavier one
+        # (benchmarks/loop_tuning_variants.py: the figures in docs/instructors.md).
         timeout_s: 300
+        hidden_checks: 6

@@ -286,19 +286,30 @@ loop_tuning = solution("loop_tuning")
 
 
 @pytest.mark.parametrize("values, expected", [
-    (lambda: {"controller": {"kp_arm": (-1.0,) * 7}}, "your values: controller.kp_arm: gains must be positive"),
-    (lambda: {"ik": {"collision_weight": -1.0}}, "your values: ik.collision_weight: "),
-    (lambda: {"ik": {"rate_hz": 100.0}}, "ik.rate_hz: not a field this exercise tunes (one of collision_weight"),
-    (lambda: {"gains": {}}, "'gains': not a part this exercise tunes"),
-    (lambda: None, "your function returned None: did you forget `return`?"),
-    (lambda: [1.0], "your function returned list, not a mapping"),
+    (lambda m: {"controller": {"kp_arm": (-1.0,) * 7}}, "your values: controller.kp_arm: gains must be positive"),
+    (lambda m: {"ik": {"collision_weight": -1.0}}, "your values: ik.collision_weight: "),
+    (lambda m: {"ik": {"rate_hz": 100.0}}, "ik.rate_hz: not a field this exercise tunes (one of collision_weight"),
+    (lambda m: {"controller": {"object_weight_feedforward": True}},  # the paper's law: the arms hold the weight
+     "controller.object_weight_feedforward: not a field this exercise tunes"),
+    (lambda m: {"gains": {}}, "'gains': not a part this exercise tunes"),
+    (lambda m: None, "your function returned None: did you forget `return`?"),
+    (lambda m: [1.0], "your function returned list, not a mapping"),
+    (lambda: {}, "your function raised TypeError"),  # the argument object_mass_kg forgotten
 ])
 def test_loop_tuning_bad_values_are_one_line_naming_the_field(values, expected):
     """Values that cannot be run are caught before the simulation: no credit, one line that names the field."""
     result = ex.check_loop_tuning(values)
-    assert result.status == "failed" and (result.passed_checks, result.checks) == (0, 4), result
+    assert result.status == "failed" and (result.passed_checks, result.checks) == (0, 6), result
     (message,) = result.messages
     assert message.startswith(expected) and "\n" not in message, message
+
+
+def test_loop_tuning_variants_are_drawn_from_the_seed():
+    from mmtrack.course.exercises.loop_tuning import MASS_KG, _cases
+
+    masses = [_cases(np.random.default_rng(seed))[0].loop.object_mass_kg for seed in range(20)]
+    assert all(MASS_KG[0] <= m <= MASS_KG[1] for m in masses) and len(set(masses)) > 10
+    assert masses[3] == _cases(np.random.default_rng(3))[0].loop.object_mass_kg  # same seed, same box
 
 
 def test_loop_tuning_placeholder_is_not_implemented_yet():
@@ -309,29 +320,64 @@ def test_loop_tuning_placeholder_is_not_implemented_yet():
 @pytest.mark.slow
 def test_loop_tuning_solution_passes():
     result = ex.check_loop_tuning(loop_tuning)
-    assert result.passed and (result.passed_checks, result.checks) == (4, 4), result
+    assert result.passed and (result.passed_checks, result.checks) == (6, 6), result
 
 
 @pytest.mark.slow
-def test_loop_tuning_detuned_loop_gets_the_contact_check_only():
+def test_loop_tuning_detuned_loop_fails_all_but_contacts_and_effort():
     """Left as DETUNED (no collision term, soft arms): the bases run into block_north and the object gets
-    stuck; only 'no contact' passes, and each failure says what the physics did."""
-    result = ex.check_loop_tuning(lambda: {})
-    assert (result.passed_checks, result.checks) == (1, 4), result
-    clearance, robustness, tracking = result.messages
+    stuck, sagging far below its plan; each failure says what the physics did."""
+    result = ex.check_loop_tuning(lambda m: {})
+    assert (result.passed_checks, result.checks) == (2, 6), result
+    clearance, robustness, tracking, sag = result.messages
     assert clearance.startswith("robot1::base came within ") and "of block_north at t = " in clearance
     assert "collision term" in clearance
     assert "the object missed the goal region by " in robustness and robustness.startswith("robustness -")
     assert "it got stuck on the way" in tracking
+    assert sag.startswith("your 13.8 kg box hung ") and "stiffer the heavier the box" in sag
 
 
 @pytest.mark.slow
-def test_loop_tuning_soft_arms_lose_the_tracking_check():
-    """The collision term back on but the arms still soft: the task is met, the object lags its plan."""
-    result = ex.check_loop_tuning(lambda: {"ik": {"collision_weight": 1.0}})
-    assert (result.passed_checks, result.checks) == (3, 4) and result.score == pytest.approx(0.75), result
+def test_loop_tuning_quick_yamls_own_values_sag_with_the_heavier_box():
+    """Undoing the detuning (quick.yaml's values, tuned for its 2 kg box) passes all but the sag check."""
+    from mmtrack.course.exercises.loop_tuning import default_values
+
+    result = ex.check_loop_tuning(lambda m: default_values())
+    assert (result.passed_checks, result.checks) == (5, 6) and result.score == pytest.approx(5 / 6), result
     (message,) = result.messages
-    assert message.startswith("the object strayed up to ") and "soft arm gains let it sag and lag" in message
+    assert message.startswith("your 13.8 kg box hung 3.") and "at most 2 mm" in message
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("student", ["s00", "s01", "s02"])
+def test_loop_tuning_per_student_box_defaults_fail_the_solution_passes(student):
+    """On a student's variant (the grader's seed for them, `--seed 2026`): quick.yaml's values fail on the
+    sag alone, the solution, computed from the box's mass, passes (benchmarks/loop_tuning_variants.py: 20)."""
+    from mmtrack.course.exercises.loop_tuning import MASS_KG, default_values
+    from mmtrack.course.grade import student_seed
+
+    seed = student_seed(2026, student)
+    defaults = ex.check_loop_tuning(lambda m: default_values(), seed=seed)
+    (message,) = defaults.messages
+    mass = float(message.split(" kg box")[0].removeprefix("your "))
+    assert MASS_KG[0] <= mass <= MASS_KG[1] and (defaults.passed_checks, defaults.checks) == (5, 6), defaults
+    result = ex.check_loop_tuning(loop_tuning, seed=seed)
+    assert result.passed and result.passed_checks == 6, result
+
+
+@pytest.mark.slow
+def test_loop_tuning_stiffening_every_joint_saturates_the_wrists():
+    """The solution's stiffening on all seven joints, wrists included: the sag is met, but the wrists spend
+    much of the run at their 12 N*m limit."""
+    def everywhere(m):
+        kp, kv = (np.array(loop_tuning(m)["controller"][k]) for k in ("kp_arm", "kv_arm"))
+        scale = kp[0] / 6000.0
+        return {"ik": {"collision_weight": 1.0}, "controller": {
+            "kp_arm": tuple(np.r_[kp[:4], kp[4:] * scale]), "kv_arm": tuple(np.r_[kv[:4], kv[4:] * np.sqrt(scale)])}}
+
+    result = ex.check_loop_tuning(everywhere)
+    assert not result.passed, result
+    assert any(m.startswith("joints 5-7 were at their effort limit (12 N*m) ") for m in result.messages), result
 
 
 # ------------------------------------------- hidden cases (course/hidden): only in the autograder bundle
@@ -345,11 +391,12 @@ def test_the_notebook_says_how_many_hidden_checks_grading_adds():
     assert result.passed and result.hidden_checks == exercise("superellipse").hidden_checks == 10
     assert str(result) == "PASSED: super-ellipse F_l(b) (25 checks); grading adds 10 hidden checks"
     assert "grading adds 10 hidden checks" in ex.check_superellipse(placeholder).headline()
-    assert ex.check_loop_tuning(placeholder).hidden_checks == 0  # no hidden cases: nothing said
-    assert "hidden" not in str(ex.check_loop_tuning(placeholder))
+    assert ex.check_loop_tuning(placeholder).hidden_checks == exercise("loop_tuning").hidden_checks == 6
+    assert "grading adds 6 hidden checks" in str(ex.check_loop_tuning(placeholder))
 
 
-@pytest.mark.parametrize("e", HIDDEN, ids=lambda e: e.function)
+@pytest.mark.parametrize("e", [pytest.param(e, marks=[pytest.mark.slow] if e.function == "loop_tuning" else [])
+                               for e in HIDDEN], ids=lambda e: e.function)  # loop_tuning: three closed loops
 def test_hidden_cases_draw_what_the_exercise_declares_and_the_solution_passes_them(e):
     from mmtrack.course.hidden import hidden_cases, hidden_path
 
@@ -380,6 +427,8 @@ def test_hidden_cases_draw_what_the_exercise_declares_and_the_solution_passes_th
      "||c - p||^2 <= eps lets the centroid stray"),
     ("payload_pd_law", lambda *a: payload_pd_law(*a[:5], 0.0), "payload feed-forward J_E^T (0, 0, m g) is missing"),
     ("damped_pd_law", lambda *a: damped_pd_law(*a[:5], 0.0), "dissipates less than the extra damping"),
+    pytest.param("loop_tuning", lambda m: loop_tuning(10.0), "stiffer the heavier the box",  # tuned for one box
+                 marks=pytest.mark.slow),
 ])
 def test_a_named_mistake_fails_the_hidden_cases_too(name, wrong, expected):
     from mmtrack.course.hidden import hidden_cases, hidden_path

@@ -252,15 +252,15 @@ def test_ctrl_c_ends_every_worker(tmp_path, terminal_sigint):
 
 @pytest.mark.slow
 def test_loop_tuning_is_graded_by_a_closed_loop_past_the_default_timeout(tmp_path):
-    """notebook 06's loop_tuning in the real grader: the solution runs a whole closed loop (~30 s on 2 cores),
+    """notebook 06's loop_tuning in the real grader: the solution runs a whole closed loop (10-30 s on 2 cores),
     longer than --timeout 20, and passes on the exercise's own timeout; values that cannot run are one line
     naming the field."""
     solution = ROOT / "course" / "solutions" / "06_loop_tuning.py"
     (tmp_path / "ada.py").write_text(solution.read_text())
-    (tmp_path / "bob.py").write_text('def loop_tuning():\n    return {"controller": {"kv_arm": (-1.0,) * 7}}\n')
+    (tmp_path / "bob.py").write_text('def loop_tuning(m):\n    return {"controller": {"kv_arm": (-1.0,) * 7}}\n')
     run = mmtrack("grade", "ada.py", "bob.py", "--format", "json", "--timeout", "20", cwd=tmp_path)
     students = by_student(json.loads(run.stdout))
-    assert students["ada"]["score"] == 10 and students["ada"]["exercises"][0]["passed_checks"] == 4, students["ada"]
+    assert students["ada"]["score"] == 10 and students["ada"]["exercises"][0]["passed_checks"] == 6, students["ada"]
     bob = students["bob"]["exercises"][0]
     assert students["bob"]["score"] == 0
     assert bob["messages"] == ["your values: controller.kv_arm: gains must be positive"]

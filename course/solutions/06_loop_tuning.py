@@ -1,11 +1,24 @@
-def loop_tuning():
-    """The values that change the detuned loop: {"ik": {field: value}, "controller": {field: value}}
-    (gains in N*m/rad and N*m*s/rad for the arm's 7 joints)."""
+def loop_tuning(object_mass_kg):
+    """The values that change the detuned loop for a box of `object_mass_kg` kg: {"ik": {field: value},
+    "controller": {field: value}} (gains in N*m/rad and N*m*s/rad for the arm's 7 joints)."""
     ### BEGIN SOLUTION
-    # eq. (13)'s collision term back on: the bases steer round the blocks instead of into them
-    collision_term_on = {"collision_weight": 1.0}
-    # eq. (14)'s arm gains stiff enough that the object's weight sags the grasp by under 1 mm
-    stiff_arms = {"kp_arm": (6000.0, 6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0),
-                  "kv_arm": (150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0)}
-    return {"ik": collision_term_on, "controller": stiff_arms}
+    from mmtrack.config.scenario import ControllerParams, scenario_from_dict
+    from mmtrack.course.exercises.loop_tuning import variant_data
+    from mmtrack.evaluation.lyapunov import predicted_sag, sag_team
+
+    # quick.yaml's gains hold 2 kg: the box's weight, which the paper's law leaves to the PD springs,
+    # hangs on joints 1-4 (the wrist's 12 N*m limit leaves it at quick.yaml's gains)
+    scenario = scenario_from_dict(variant_data(object_mass_kg))  # quick.yaml with your box
+    team = sag_team(scenario)
+    kp, kv = scenario.controller.kp_arm, scenario.controller.kv_arm
+
+    def stiffer(s):  # joints 1-4 s times stiffer, K_v by sqrt(s): the same damping ratio
+        return {"kp_arm": tuple(k * s for k in kp[:4]) + tuple(kp[4:]),
+                "kv_arm": tuple(k * s**0.5 for k in kv[:4]) + tuple(kv[4:])}
+
+    # notebook 05's compliance model (arm and bushing in series, so not quite 1/s), 0.3 mm under the 2 mm
+    stiffness = 1.0
+    while predicted_sag(team, ControllerParams(**stiffer(stiffness))) > 1.7e-3:
+        stiffness *= 1.1
+    return {"ik": {"collision_weight": 1.0}, "controller": stiffer(stiffness)}
     ### END SOLUTION

@@ -453,6 +453,12 @@ def team_multirate_study(
     return pd.DataFrame(rows)
 
 
+def sag_team(scenario: Scenario) -> Team:
+    """The team of `scenario` at its initial configuration, without collision geometry: what
+    `predicted_sag` evaluates its compliance model on."""
+    return add_team(DiagramBuilder(), scenario, initial_configuration(scenario), collision="none")
+
+
 def predicted_sag(team: Team, params: ControllerParams) -> float:
     """Static drop (m) of the object under its weight, from a 6-D compliance model at the
     team's default configuration (small displacements, gravity exactly compensated), with the
@@ -492,7 +498,7 @@ def team_sag_study(
     """Object sag (m) when the team holds still, per (gain_scale, feedforward): measured (mean
     object drop over the last 0.5 s) beside `predicted_sag`."""
     q0 = initial_configuration(scenario)
-    team = add_team(DiagramBuilder(), scenario, q0, collision="none")
+    team = sag_team(scenario)
     rows = []
     for s in gain_scales:
         for ff in (False, True):
