@@ -55,19 +55,21 @@ def test_layout(course):
     for a in COURSE.assignments:
         bundle = course / "autograder" / a.name
         assert os.access(bundle / "setup.sh", os.X_OK) and os.access(bundle / "run_autograder", os.X_OK)
-        assert (bundle / "seed").read_text() == "11\n" and (bundle / "mmtrack" / "pyproject.toml").is_file()
+        assert (bundle / "seed").read_text() == "11\n"
+        assert len(list((bundle / "wheels").glob("mmtrack_drake-*.whl"))) == 1
         assert (bundle / "assignment").read_text() == f"{a.name}\n"
         assert (bundle / "course.yaml").read_text() == COURSE.path.read_text()
         assert sorted(p.name for p in (bundle / "hidden").iterdir()) == sorted(
             f"{e.function}.py" for e in a.exercises if e.hidden_checks)  # its own exercises' only
         with zipfile.ZipFile(course / f"autograder-{a.name}.zip") as z:
-            assert {"setup.sh", "run_autograder", "course.yaml", "assignment", "mmtrack/pyproject.toml"} <= set(
+            assert {"setup.sh", "run_autograder", "course.yaml", "assignment", "requirements/py3.11.txt"} <= set(
                 z.namelist())
     for script in ("setup.sh", "run_autograder"):
         assert subprocess.run(["bash", "-n", bundle / script]).returncode == 0
     setup = (bundle / "setup.sh").read_text()
-    assert 'pip install "${constraint[@]}" /autograder/source/mmtrack' in setup  # the project's lock, when it has one
-    assert (bundle / "mmtrack" / "requirements" / "py3.11.txt").is_file()
+    # exactly the lock's versions, never pyproject's ranges (tests/test_autograder_bundle.py installs it)
+    assert '"${pip[@]}" --requirement "$lock"' in setup and "--no-deps" in setup
+    assert (bundle / "requirements" / "py3.11.txt").read_text() == (ROOT / "requirements" / "py3.11.txt").read_text()
     assert "mmtrack.model.panda --prepare" in (bundle / "setup.sh").read_text()
     assert '--hidden "$root/source/hidden"' in (bundle / "run_autograder").read_text()
 
@@ -95,9 +97,11 @@ def test_no_solution_reaches_the_students(course):
         assert tagged(path) == tagged(ROOT / "notebooks" / path.name)  # the placeholder, as committed
         assert not any(line in path.read_text() for line in answers), path
     bundle = course / "autograder"
-    for a in COURSE.assignments:  # the package's course folder: its course file alone
-        assert sorted(p.name for p in (bundle / a.name / "mmtrack" / "course").iterdir()) == ["__init__.py",
-                                                                                              "course.yaml"]
+    for a in COURSE.assignments:  # the wheel's course folder: its course file alone
+        (wheel,) = (bundle / a.name / "wheels").glob("*.whl")
+        with zipfile.ZipFile(wheel) as z:
+            assert sorted(n for n in z.namelist() if n.startswith("mmtrack/course/default/")) == [
+                "mmtrack/course/default/__init__.py", "mmtrack/course/default/course.yaml"]
     assert not any(p.name == s.name for p in bundle.rglob("*.py") for s in solutions)
     assert tagged(course / "instructor" / "notebooks" / "03_footprint_planner.ipynb")[0] == (
         (ROOT / "course" / "solutions" / "03_superellipse.py").read_text().rstrip("\n"))
