@@ -330,7 +330,7 @@ def test_loop_tuning_detuned_loop_fails_all_but_contacts_and_effort():
     result = ex.check_loop_tuning(lambda m: {})
     assert (result.passed_checks, result.checks) == (2, 6), result
     clearance, robustness, tracking, sag = result.messages
-    assert clearance.startswith("robot1::base came within ") and "of block_north at t = " in clearance
+    assert "::base came within " in clearance and " of block_" in clearance and " at t = " in clearance
     assert "collision term" in clearance
     assert "the object missed the goal region by " in robustness and robustness.startswith("robustness -")
     assert "it got stuck on the way" in tracking
@@ -366,18 +366,22 @@ def test_loop_tuning_per_student_box_defaults_fail_the_solution_passes(student):
 
 
 @pytest.mark.slow
-def test_loop_tuning_stiffening_every_joint_saturates_the_wrists():
-    """The solution's stiffening on all seven joints, wrists included: the sag is met, but the wrists spend
-    much of the run at their 12 N*m limit."""
+def test_loop_tuning_stiffening_every_joint_saturates_the_wrists_of_a_heavy_box():
+    """A 20 kg box (the hidden variants' range) and the solution's stiffening on all seven joints, wrists
+    included: the sag is met, but the wrists, which already hold much of the weight's torque, spend much of
+    the run at their 12 N*m limit."""
+    from mmtrack.course.exercises.loop_tuning import variant_checks
+
     def everywhere(m):
         kp, kv = (np.array(loop_tuning(m)["controller"][k]) for k in ("kp_arm", "kv_arm"))
         scale = kp[0] / 6000.0
         return {"ik": {"collision_weight": 1.0}, "controller": {
             "kp_arm": tuple(np.r_[kp[:4], kp[4:] * scale]), "kv_arm": tuple(np.r_[kv[:4], kv[4:] * np.sqrt(scale)])}}
 
-    result = ex.check_loop_tuning(everywhere)
-    assert not result.passed, result
-    assert any(m.startswith("joints 5-7 were at their effort limit (12 N*m) ") for m in result.messages), result
+    result = ex.check_loop_tuning.judge(everywhere, variant_checks(20.0))
+    assert (result.passed_checks, result.checks) == (5, 6), result
+    (message,) = result.messages
+    assert message.startswith("joints 5-7 were at their effort limit (12 N*m) "), message
 
 
 # ------------------------------------------- hidden cases (course/hidden): only in the autograder bundle
