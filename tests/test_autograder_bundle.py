@@ -38,26 +38,46 @@ def _pins(text: str) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def graded(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
-    """(the autograder root, run_autograder's run) after setup.sh, for 03's bundle on its solved notebook."""
+def course(tmp_path_factory) -> Path:
+    """`mmtrack course build --seed SEED` of this checkout."""
     out = tmp_path_factory.mktemp("build") / "course"
     build = subprocess.run([sys.executable, "-m", "mmtrack.app.cli", "course", "build", "--out", str(out), "--seed",
                             str(SEED)], cwd=ROOT, capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
-    root = tmp_path_factory.mktemp("gradescope") / "autograder"
-    with zipfile.ZipFile(out / f"autograder-{ASSIGNMENT}.zip") as bundle:
+    return out
+
+
+def _layout(course: Path, assignment: str, root: Path) -> dict[str, str]:
+    """Gradescope's layout in `root` for `assignment`'s bundle and its solved notebook; the environment
+    that points setup.sh and run_autograder at it."""
+    with zipfile.ZipFile(course / f"autograder-{assignment}.zip") as bundle:
         bundle.extractall(root / "source")
     for script in ("setup.sh", "run_autograder"):  # zip keeps no mode bits; Gradescope runs them with bash
         (root / "source" / script).chmod(0o755)
     (root / "submission").mkdir()
-    (root / "submission" / f"{ASSIGNMENT}.ipynb").write_bytes(
-        (out / "instructor" / "notebooks" / f"{ASSIGNMENT}.ipynb").read_bytes())
+    (root / "submission" / f"{assignment}.ipynb").write_bytes(
+        (course / "instructor" / "notebooks" / f"{assignment}.ipynb").read_bytes())
     (root / "results").mkdir()
     (root / "submission_metadata.json").write_text(json.dumps({"users": [{"id": STUDENT, "name": "Ada"}]}))
-    env = {"AUTOGRADER": str(root), "AUTOGRADER_APT": "0", "AUTOGRADER_PYTHON": sys._base_executable}
+    return {"AUTOGRADER": str(root), "AUTOGRADER_APT": "0", "AUTOGRADER_PYTHON": sys._base_executable}
+
+
+@pytest.fixture(scope="module")
+def graded(course, tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """(the autograder root, run_autograder's run) after setup.sh, for 03's bundle on its solved notebook."""
+    root = tmp_path_factory.mktemp("gradescope") / "autograder"
+    env = _layout(course, ASSIGNMENT, root)
     setup = _run(["bash", root / "source" / "setup.sh"], env)
     assert setup.returncode == 0, setup.stdout[-3000:] + setup.stderr[-3000:]
     return root, _run(["bash", root / "source" / "run_autograder"], env, timeout=600)
+
+
+def _results(root: Path) -> dict:
+    """results.json of `root`, validated against Gradescope's schema."""
+    results = json.loads((root / "results" / "results.json").read_text())
+    schema = json.loads((resources.files("mmtrack.course") / "gradescope_results.schema.json").read_text())
+    jsonschema.validate(results, schema)
+    return results
 
 
 def test_setup_installs_exactly_the_lock_and_the_wheel(graded):
@@ -79,9 +99,7 @@ def test_setup_installs_exactly_the_lock_and_the_wheel(graded):
 def test_run_autograder_writes_valid_results(graded):
     root, run = graded
     assert run.returncode == 0, run.stderr[-3000:]
-    results = json.loads((root / "results" / "results.json").read_text())
-    schema = json.loads((resources.files("mmtrack.course") / "gradescope_results.schema.json").read_text())
-    jsonschema.validate(results, schema)
+    results = _results(root)
     tests = results["tests"]
     assert [t["name"] for t in tests] == [
         "03 superellipse: super-ellipse F_l(b)", "03 superellipse: super-ellipse F_l(b), hidden checks",
@@ -93,3 +111,24 @@ def test_run_autograder_writes_valid_results(graded):
         assert test.get("visibility") == ("after_published" if test["name"].endswith("hidden checks") else None)
     assert results["score"] == pytest.approx(20) == pytest.approx(sum(t["max_score"] for t in tests))
     assert f"Seed of your checks: {student_seed(SEED, STUDENT)}." in results["output"]
+
+
+def test_the_physics_exercise_grades_in_the_installed_venv(course, graded, tmp_path):
+    """06's bundle (the same wheel and locks, so the image setup.sh builds is the same: its venv reused) on
+    06's solved notebook: held_target and loop_tuning, whose closed loops run on the student's box and the
+    hidden heavier one, full marks."""
+    installed, _ = graded
+    root = tmp_path / "autograder"
+    env = _layout(course, "06_three_panda_simulation", root)
+    for name in ("wheels", "requirements"):
+        assert sorted((p.name, p.read_bytes()) for p in (root / "source" / name).iterdir()) == sorted(
+            (p.name, p.read_bytes()) for p in (installed / "source" / name).iterdir())
+    (root / "venv").symlink_to(installed / "venv")
+    run = _run(["bash", root / "source" / "run_autograder"], env, timeout=900)
+    assert run.returncode == 0, run.stderr[-3000:]
+    results = _results(root)
+    names = [t["name"] for t in results["tests"]]
+    assert [n.split(":")[0] for n in names] == ["06 held_target"] * 2 + ["06 loop_tuning"] * 2, names
+    assert all(t["status"] == "passed" for t in results["tests"]), results["tests"]
+    assert results["score"] == pytest.approx(20)
+    assert results["tests"][3]["visibility"] == "after_published" and "6 checks" in results["tests"][3]["output"]
