@@ -14,6 +14,9 @@
 #       points                 what it is worth (partial credit: the share of its checks passed)
 #       hidden_checks          how many hidden cases hidden/FUNCTION.py beside this file draws
 #       timeout_s              (optional) its own wall-clock limit, when above the assignment's
+#     written.ID               a written question, graded by hand (Gradescope's manual grading): the notebook's
+#                              cells tagged `written-question:ID` (the question) and `written:ID` (the answer)
+#       points                 what it is worth (default 5)
 settings:
   timeout_s: 60
   memory_mb: 2048
@@ -55,6 +58,9 @@ assignments:
         checker: mmtrack.course.exercises.centroid_constraint:check_centroid_constraint
         points: 10
         hidden_checks: 5
+    written:
+      superellipse_level_sets:
+        points: 5
   04_collision_cost_ik:
     notebook: 04_collision_cost_ik.ipynb
     exercises:

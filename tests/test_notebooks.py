@@ -83,14 +83,15 @@ def test_checks_its_own_numbers(nb):
 
 @pytest.mark.parametrize("nb", NOTEBOOKS, ids=lambda p: p.name)
 def test_ends_with_its_exercises(nb):
-    """The notebook ends with its exercises, in registry order, three cells each: '## Exercise'
-    markdown (saying that the cell is graded on its own), the student's cell (tag `exercise`,
+    """The notebook ends with its exercises (written questions aside), in registry order, three cells each:
+    '## Exercise' markdown (saying that the cell is graded on its own), the student's cell (tag `exercise`,
     self-contained) defining the function as a placeholder: the instructor's solution in
     course/solutions with its answer stripped, and the checker's call."""
     exercises = [e for e in EXERCISES if e.notebook == nb.name[:2]]
     if not exercises:
         pytest.skip(f"no exercise is registered for stage {nb.name[:2]} in mmtrack.course.exercises")
-    cs = cells(nb)
+    cs = [c for c in cells(nb) if not any(t.startswith(("written:", "written-question:"))  # written questions
+                                          for t in c["metadata"].get("tags", []))]     # may sit among them
     tagged = [c for c in cs if EXERCISE_TAG in c["metadata"].get("tags", [])]
     assert tagged, f"{nb.name} lost its exercises: append the {exercises[0].function} cells (see docs/instructors.md)"
     ending = cs[len(cs) - 3 * len(exercises):]

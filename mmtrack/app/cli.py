@@ -4,10 +4,12 @@
 `paper`, `quick`), `mmtrack world --seed S ... --out FILE`, `mmtrack examples --out DIR` and
 `mmtrack notebooks --out DIR` (the shipped scenarios and notebooks, to copy and edit), `mmtrack upgrade
 FILE` (a scenario of an older format rewritten in the current one),
-`mmtrack grade SUBMISSION...` and `mmtrack course build --out DIR`.
+`mmtrack grade SUBMISSION...`, `mmtrack course build --out DIR`, `mmtrack course sync-notebooks` (the
+course file's grading terms into the notebooks) and `mmtrack course collect-written SUBMISSION... --out DIR`.
 
 Exit codes: 0 success; 1 the run completed but failed the task (`run`), a cell of a sweep errored
-or timed out (`sweep`), or not every exercise graded passed (`grade`); 2 user error; 130
+or timed out (`sweep`), not every exercise graded passed (`grade`), a notebook's terms are out of date
+(`course sync-notebooks --check`) or a written answer is missing (`course collect-written`); 2 user error; 130
 interrupted (Ctrl-C; what was logged, or the sweep's finished cells, is kept).
 
 User errors (bad scenario, bad arguments, refusing to overwrite) print one line
@@ -82,18 +84,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return outcome.exit_code
 
 
+def _check_submissions(paths: list[Path], suffixes: tuple[str, ...]) -> None:
+    """Each SUBMISSION exists and is a directory or a file of one of `suffixes`."""
+    kinds = {".ipynb": "a notebook (.ipynb)", ".py": "a Python file (.py)"}
+    for path in paths:
+        if not path.exists():
+            raise UserError(f"SUBMISSION: {path}: no such file or directory")
+        if path.is_file() and path.suffix not in suffixes:
+            raise UserError(f"SUBMISSION: {path}: not {' or '.join(kinds[s] for s in suffixes)}")
+
+
 def _cmd_grade(args: argparse.Namespace) -> int:
     from mmtrack.course.course_file import CourseFileError, default_course, load_course
     from mmtrack.course.feedback import render
     from mmtrack.course.grade import Limits, grade_submissions
     from mmtrack.course.hidden import HiddenError, check_hidden
-    from mmtrack.course.submission import SUFFIXES
+    from mmtrack.course.submission import SUFFIXES, student_id
 
-    for path in args.submissions:
-        if not path.exists():
-            raise UserError(f"SUBMISSION: {path}: no such file or directory")
-        if path.is_file() and path.suffix not in SUFFIXES:
-            raise UserError(f"SUBMISSION: {path}: not a notebook (.ipynb) or a Python file (.py)")
+    _check_submissions(args.submissions, SUFFIXES)
     if args.timeout is not None and args.timeout <= 0:
         raise UserError(f"--timeout: must be positive, got {args.timeout:g}")
     if args.memory is not None and args.memory <= 0:
@@ -114,8 +122,7 @@ def _cmd_grade(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     settings = course.settings if assignment is None else assignment.settings
     limits = Limits(args.timeout or settings.timeout_s, args.memory or settings.memory_mb)
-    students = [(path, args.student or (path.stem if path.is_file() else path.resolve().name))
-                for path in args.submissions]
+    students = [(path, args.student or student_id(path)) for path in args.submissions]
     try:
         grades = grade_submissions(students, args.seed, limits, args.hidden, course, assignment, args.jobs)
     except KeyboardInterrupt:
@@ -137,6 +144,52 @@ def _cmd_course_build(args: argparse.Namespace) -> int:
     print(f"{args.out}: student/ (hand out), instructor/ (solutions, notes), autograder-NAME.zip (Gradescope, one "
           "per assignment)")
     return 0
+
+
+def _cmd_course_sync(args: argparse.Namespace) -> int:
+    from mmtrack.course.course_file import CourseFileError, load_course
+    from mmtrack.course.terms import SyncError, sync_notebooks
+
+    folder = args.source / "notebooks"
+    if not folder.is_dir():
+        raise UserError(f"--source: {folder}: no such directory")
+    try:
+        changed = sync_notebooks(load_course(args.course or args.source / "course" / "course.yaml"), folder,
+                                 args.check)
+    except (CourseFileError, SyncError) as e:
+        raise UserError(str(e)) from None
+    verb = "out of date with the course file" if args.check else "rewritten"
+    for path in changed:
+        print(f"{path}: {verb}")
+    return 1 if args.check and changed else 0
+
+
+def _cmd_course_written(args: argparse.Namespace) -> int:
+    from mmtrack.core.atomic import check_free
+    from mmtrack.course.course_file import CourseFileError, default_course, load_course
+    from mmtrack.course.submission import student_id
+    from mmtrack.course.written import collect_student, write_written
+
+    _check_submissions(args.submissions, (".ipynb",))
+    ids = [student_id(path) for path in args.submissions]
+    for sid in ids:
+        if ids.count(sid) > 1 or sid == "index":
+            raise UserError(f"SUBMISSION: two submissions are student {sid!r}" if sid != "index" else
+                            "SUBMISSION: 'index' cannot be a student (its page would be the index)")
+    try:
+        check_free(args.out, args.force)
+        course = default_course() if args.course is None else load_course(args.course)
+        assignment = None if args.assignment is None else course.assignment(args.assignment)
+    except (CourseFileError, FileExistsError) as e:
+        raise UserError(str(e)) from None
+    students = [collect_student(path, sid, assignment, course) for path, sid in zip(args.submissions, ids)]
+    write_written(students, args.out, args.force)
+    for s in students:
+        missing = s.missing + list(s.notes)
+        print(f"{s.student}: {len(s.answers) - len(s.missing)} of {len(s.answers)} answered"
+              + (f"; missing: {', '.join(missing)}" if missing else ""))
+    print(f"{args.out}: one page per student (STUDENT.html) and index.html")
+    return 1 if any(s.missing or s.notes for s in students) else 0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -300,8 +353,8 @@ def _add_grade(sub: argparse._SubParsersAction) -> None:
 
 
 def _add_course(sub: argparse._SubParsersAction) -> None:
-    course = sub.add_parser("course", help="build a course's hand-outs").add_subparsers(dest="course_command",
-                                                                                       required=True)
+    course = sub.add_parser("course", help="build a course's hand-outs, sync its notebooks, collect written answers")
+    course = course.add_subparsers(dest="course_command", required=True)
     p = course.add_parser("build",
                           help="student notebooks, the instructor's solutions and notes, a Gradescope autograder")
     p.add_argument("--out", type=Path, required=True, help="output directory")
@@ -312,6 +365,26 @@ def _add_course(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--course", type=Path, default=None, metavar="FILE",
                    help="the course file: one bundle per assignment (default: SOURCE/course/course.yaml)")
     p.set_defaults(func=_cmd_course_build)
+    p = course.add_parser("sync-notebooks",
+                          help="write the course file's grading terms into the notebooks' exercise and question cells")
+    p.add_argument("--source", type=Path, default=Path("."),
+                   help="the course repository, whose notebooks/ are rewritten (default: the current directory)")
+    p.add_argument("--course", type=Path, default=None, metavar="FILE",
+                   help="the course file (default: SOURCE/course/course.yaml)")
+    p.add_argument("--check", action="store_true",
+                   help="rewrite nothing; exit 1 and name the notebooks whose terms differ from the course file")
+    p.set_defaults(func=_cmd_course_sync)
+    p = course.add_parser("collect-written", help="the written answers of each student, one HTML page each",
+                          description="Each SUBMISSION is one student: a notebook or a directory of them (its name "
+                                      "is the student's id, a file's is its stem). Exit 1 when an answer is missing.")
+    p.add_argument("submissions", nargs="+", type=Path, metavar="SUBMISSION")
+    p.add_argument("--out", type=Path, required=True, help="output directory: STUDENT.html per student, index.html")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.add_argument("--course", type=Path, default=None, metavar="FILE",
+                   help="the course file: the written questions' points (default: the installed course/course.yaml)")
+    p.add_argument("--assignment", default=None, metavar="NAME",
+                   help="a question of this assignment that a submission lacks is reported missing")
+    p.set_defaults(func=_cmd_course_written)
 
 
 def _add_sweep(sub: argparse._SubParsersAction) -> None:

@@ -6,7 +6,9 @@ answer between nbgrader's markers `### BEGIN SOLUTION` and `### END SOLUTION`. T
 
     DIR/student/NN_*.ipynb          the notebooks to hand out: outputs cleared, each exercise cell
                                     (one per exercise of the notebook) its solution with the answer
-                                    replaced by `raise NotImplementedError`
+                                    replaced by `raise NotImplementedError`, each exercise's and
+                                    written question's grading terms those of the course file
+                                    (`mmtrack.course.terms`)
     DIR/instructor/notebooks/       the same notebooks with the solutions in their exercise cells
     DIR/instructor/solutions/       the solution files
     DIR/instructor/instructors.md   the instructor's notes (docs/instructors.md)
@@ -19,7 +21,6 @@ answer between nbgrader's markers `### BEGIN SOLUTION` and `### END SOLUTION`. T
 """
 from __future__ import annotations
 
-import re
 import shutil
 from importlib import resources
 from pathlib import Path
@@ -30,6 +31,7 @@ from nbconvert.preprocessors import ClearOutputPreprocessor
 from mmtrack.course.course_file import Assignment, Course, CourseFileError, Exercise, load_course
 from mmtrack.course.exercises.registry import EXERCISE_TAG
 from mmtrack.course.hidden import HiddenError, check_hidden, hidden_path
+from mmtrack.course.terms import SyncError, defines, sync_notebook
 
 BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
 PLACEHOLDER = 'raise NotImplementedError("your code here")'
@@ -66,13 +68,10 @@ def solution_path(source: Path, ex: Exercise) -> Path:
     return Path(source) / "course" / "solutions" / f"{ex.notebook}_{ex.function}.py"
 
 
-def _defines(code: str, function: str) -> bool:
-    return re.search(rf"^def {function}\b", code, re.MULTILINE) is not None
-
-
-def _notebook(path: Path, exercise_code: dict[str, str] | None) -> nbformat.NotebookNode:
+def _notebook(path: Path, exercise_code: dict[str, str] | None, course: Course) -> nbformat.NotebookNode:
     """The notebook at `path`, outputs cleared, each exercise cell's code replaced by the code given
-    for the function it defines (`exercise_code`: function -> code)."""
+    for the function it defines (`exercise_code`: function -> code), the course's grading terms in its
+    markdown (`mmtrack.course.terms`)."""
     notebook = nbformat.read(path, as_version=4)
     ClearOutputPreprocessor().preprocess(notebook, {})
     if exercise_code is not None:
@@ -81,11 +80,15 @@ def _notebook(path: Path, exercise_code: dict[str, str] | None) -> nbformat.Note
             raise CourseError(f"--source: {path} has {len(cells)} cells tagged `{EXERCISE_TAG}`, "
                               f"not {len(exercise_code)} (one per exercise: {', '.join(exercise_code)})")
         for function, code in exercise_code.items():
-            matches = [c for c in cells if _defines(c.source, function)]
+            matches = [c for c in cells if defines(c.source, function)]
             if len(matches) != 1:
                 raise CourseError(f"--source: {path}: {len(matches)} cells tagged `{EXERCISE_TAG}` define "
                                   f"`{function}`, not one")
             matches[0].source = code.rstrip("\n")
+    try:
+        sync_notebook(notebook, path.name, course)
+    except SyncError as e:
+        raise CourseError(f"--source: {e}") from None
     return notebook
 
 
@@ -171,8 +174,8 @@ def build_course(source: Path, out: Path, seed: int | None = None, force: bool =
         for path in notebooks:
             codes = {f: p.read_text() for f, p in solutions[path].items()} if path in solutions else None
             student = None if codes is None else {f: strip_solution(code) for f, code in codes.items()}
-            nbformat.write(_notebook(path, student), tmp / "student" / path.name)
-            nbformat.write(_notebook(path, codes), tmp / "instructor" / "notebooks" / path.name)
+            nbformat.write(_notebook(path, student, course), tmp / "student" / path.name)
+            nbformat.write(_notebook(path, codes, course), tmp / "instructor" / "notebooks" / path.name)
         for files in solutions.values():
             for path in files.values():
                 shutil.copy2(path, tmp / "instructor" / "solutions" / path.name)

@@ -13,6 +13,7 @@ import functools
 import importlib
 import importlib.util
 import math
+import re
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -22,6 +23,7 @@ import yaml
 
 VISIBILITIES = ("hidden", "after_due_date", "after_published", "visible")  # Gradescope's test visibility
 EXERCISE_KEYS = ("checker", "points", "hidden_checks", "timeout_s")
+WRITTEN_ID = re.compile(r"[a-z][a-z0-9_]*")  # a written question's id: its cells' tags `written:<id>`
 
 
 class CourseFileError(ValueError):
@@ -59,14 +61,25 @@ class Exercise:
 
 
 @dataclass(frozen=True)
+class Written:
+    """A written question of an assignment, graded by hand (Gradescope's manual grading): its id, the
+    tag of its cells in the notebook (`written-question:<id>`, `written:<id>`), and its points."""
+
+    id: str
+    points: float = 5.0
+
+
+@dataclass(frozen=True)
 class Assignment:
-    """One Gradescope assignment: the notebook students submit and exactly the exercises it grades."""
+    """One Gradescope assignment: the notebook students submit, exactly the exercises it grades, and
+    its written questions."""
 
     name: str
     notebook: str
     settings: Settings
     exercises: tuple[Exercise, ...]
     checker_files: tuple[Path, ...] = ()  # checkers given as files: the bundle carries them
+    written: tuple[Written, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -87,6 +100,10 @@ class Course:
     def exercises(self) -> tuple[Exercise, ...]:
         """Every exercise of the course, in the file's order."""
         return tuple(e for a in self.assignments for e in a.exercises)
+
+    def of_notebook(self, notebook: str) -> tuple[Assignment, ...]:
+        """The assignments whose students submit the notebook of this file name (e.g. `03_footprint_planner.ipynb`)."""
+        return tuple(a for a in self.assignments if a.notebook == notebook)
 
     def assignment(self, name: str) -> Assignment:
         """The assignment `name`; a CourseFileError naming --assignment otherwise."""
@@ -164,17 +181,28 @@ def _exercise(function: str, raw: Any, where: str, notebook: str, folder: Path) 
                     None if timeout is None else float(_number(timeout, f"{where}.timeout_s")), hidden), path
 
 
+def _written(raw: Any, where: str) -> tuple[Written, ...]:
+    questions = []
+    for qid, fields in _mapping(raw, where).items():
+        if not isinstance(qid, str) or not WRITTEN_ID.fullmatch(qid):
+            raise CourseFileError(f"{where}.{qid}: a written question's id is lower case letters, digits and _")
+        fields = _mapping(fields, f"{where}.{qid}", ("points",))
+        questions.append(Written(qid, float(_number(fields.get("points", 5.0), f"{where}.{qid}.points"))))
+    return tuple(questions)
+
+
 def _assignment(name: str, raw: Any, settings: Settings, folder: Path) -> Assignment:
     where = f"assignments.{name}"
-    raw = _mapping(raw, where, ("notebook", "exercises", *SETTINGS))
+    raw = _mapping(raw, where, ("notebook", "exercises", "written", *SETTINGS))
     notebook = raw.get("notebook")
     if not isinstance(notebook, str) or not notebook.endswith(".ipynb"):
         raise CourseFileError(f"{where}.notebook: must be a notebook's file name (.ipynb), got {notebook!r}")
     built = [_exercise(str(f), e, f"{where}.exercises.{f}", notebook.removesuffix(".ipynb").split("_")[0],
                        folder)
              for f, e in _mapping(raw.get("exercises"), f"{where}.exercises").items()]
+    written = _written(raw["written"], f"{where}.written") if "written" in raw else ()
     return Assignment(name, notebook, _settings(raw, where, settings), tuple(e for e, _ in built),
-                      tuple(p for _, p in built if p is not None))
+                      tuple(p for _, p in built if p is not None), written)
 
 
 def parse_course(data: Any, path: Path) -> Course:
@@ -192,6 +220,11 @@ def parse_course(data: Any, path: Path) -> Course:
                     raise CourseFileError(f"assignments.{a.name}.exercises.{e.function}: already an exercise of "
                                           f"{seen[e.function]} (function names are unique in a course)")
                 seen[e.function] = a.name
+            for q in a.written:
+                if f"written:{q.id}" in seen:
+                    raise CourseFileError(f"assignments.{a.name}.written.{q.id}: already a written question of "
+                                          f"{seen[f'written:{q.id}']} (ids are unique in a course)")
+                seen[f"written:{q.id}"] = a.name
     except CourseFileError as e:
         raise CourseFileError(f"{path}: {e}") from None
     return Course(Path(path), settings, assignments)

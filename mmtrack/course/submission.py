@@ -24,6 +24,11 @@ def submission_files(path: Path) -> list[Path]:
                   and not any(part.startswith(".") for part in p.relative_to(path).parts))
 
 
+def student_id(path: Path) -> str:
+    """The student a SUBMISSION is: a file's stem, a directory's name."""
+    return path.stem if path.is_file() else path.resolve().name
+
+
 def graded_source(path: Path) -> str:
     """The code graded for `path`: a .py file whole; a notebook's tagged cells, magics converted."""
     import nbformat  # with IPython, seconds to import: only when there is a notebook to read
