@@ -251,3 +251,24 @@ def test_a_bad_course_file_stops_the_build_in_one_line(tmp_path, course_file, er
     run = mmtrack("course", "build", "--out", str(tmp_path / "out"), "--course", str(tmp_path / "course.yaml"))
     assert run.returncode == 2 and run.stderr.startswith(f"mmtrack: error: {tmp_path / 'course.yaml'}: {error}")
     assert run.stderr.count("\n") == 1 and not (tmp_path / "out").exists(), run.stderr
+
+
+def test_the_notebooks_handed_out_state_the_builds_course_file(tmp_path):
+    """An instructor's own course file (03 alone, 7 points, 30 s): the notebooks the build hands out say so, and
+    an exercise it does not grade says nothing of grading."""
+    text = (ROOT / "course" / "course.yaml").read_text()
+    own = text[text.index("  03_footprint_planner:"):text.index("  04_collision_cost_ik:")].replace("points: 10",
+                                                                                                   "points: 7", 1)
+    (tmp_path / "course.yaml").write_text(f"settings:\n  timeout_s: 30\nassignments:\n{own}")
+    shutil.copytree(ROOT / "course" / "hidden", tmp_path / "hidden")
+    run = mmtrack("course", "build", "--out", str(tmp_path / "out"), "--course", str(tmp_path / "course.yaml"))
+    assert run.returncode == 0, run.stderr
+    for folder in ("student", "instructor/notebooks"):
+        cells = nbformat.read(tmp_path / "out" / folder / "03_footprint_planner.ipynb", as_version=4).cells
+        superellipse, centroid = [c.source for c in cells if c.source.startswith("## Exercise")]
+        assert "- **7 points**" in superellipse and "- **10 points**" in centroid
+        assert "- **Limits**: 30 s and 2048 MB" in superellipse
+        assert "**5 points**, graded by hand" in next(c.source for c in cells if c.source.startswith("## Written"))
+        (exercise,) = [c.source for c in nbformat.read(tmp_path / "out" / folder / "00_world_and_team.ipynb",
+                                                       as_version=4).cells if c.source.startswith("## Exercise")]
+        assert "GRADING TERMS" not in exercise and exercise.endswith("says what is wrong.")

@@ -119,12 +119,17 @@ def _exercise_text(notebook: nbformat.NotebookNode, name: str, function: str) ->
 
 def sync_notebook(notebook: nbformat.NotebookNode, name: str, course: Course) -> None:
     """Write the course's terms into the notebook (file name `name`) in place: each exercise of its
-    assignments, each written question it asks."""
+    assignments, each written question it asks; an exercise the course does not grade loses its terms."""
     assignments = course.of_notebook(name)
+    graded = []
     for a in assignments:
         for ex in a.exercises:
             text = _exercise_text(notebook, name, ex.function)
             text.source = with_terms(text.source, grading_terms(a, ex))
+            graded.append(text)
+    for text, cell in zip(notebook.cells, notebook.cells[1:]):
+        if EXERCISE_TAG in cell.metadata.get("tags", []) and all(text is not g for g in graded):
+            text.source = without_terms(text.source)
     registered = {q.id: (a, q) for a in assignments for q in a.written}
     questions, answers = tagged(notebook, QUESTION_TAG), tagged(notebook, ANSWER_TAG)
     for qid in registered.keys() | questions.keys():

@@ -4,10 +4,10 @@ A written question is two markdown cells of a notebook: the question, tagged `wr
 and the student's answer after it, tagged `written:<id>` (`mmtrack.course.terms`); the course file
 gives it its points (`assignments.NAME.written.<id>`). For each student (a notebook, or a folder of
 notebooks, named as `mmtrack grade` names them) the collector writes `DIR/<student>.html`: every
-question with the student's answer, rendered from markdown (math left as its LaTeX source: the page
-loads nothing), the missing ones said so; and `DIR/index.html`, a table of every student. An answer is
-missing when its cell is gone, empty or still the placeholder. Upload a page per student to
-Gradescope's manual grading (its PDF from a browser's print if the assignment takes PDFs).
+question with the student's answer, rendered from markdown (raw HTML escaped, so an answer cannot
+script the grader's page; math left as its LaTeX source: the page loads nothing), the missing ones said
+so; and `DIR/index.html`, a table of every student. An answer is missing when its cell is gone, empty
+or still the placeholder.
 """
 from __future__ import annotations
 
@@ -15,13 +15,15 @@ import html
 from dataclasses import dataclass
 from pathlib import Path
 
+import mistune  # nbconvert's markdown renderer
 import nbformat
-from nbconvert.filters import markdown2html
 
 from mmtrack.course.course_file import Assignment, Course
 from mmtrack.course.submission import submission_files
 from mmtrack.course.terms import ANSWER_PLACEHOLDER, ANSWER_TAG, QUESTION_TAG, tagged, without_terms
 
+# Raw HTML in a notebook's markdown is escaped: a student's answer cannot script the grader's page.
+_MARKDOWN = mistune.create_markdown(escape=True, plugins=["math", "table", "strikethrough"])
 STYLE = ("body{font-family:sans-serif;max-width:50em;margin:2em auto;line-height:1.4}"
          ".question{background:#f4f4f4;padding:.5em 1em}.answer{border-left:4px solid #36c;padding:0 1em}"
          ".missing{color:#b00;font-weight:bold}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
@@ -95,8 +97,8 @@ def student_page(s: StudentWritten) -> str:
     for a in s.answers:
         worth = "" if a.points is None else f" ({a.points:g} points)"
         parts.append(f"<h2 id=\"{a.id}\">{html.escape(a.id)}{worth} <small>{html.escape(a.notebook)}</small></h2>")
-        parts.append(f"<div class=\"question\">{markdown2html(a.question)}</div>")
-        answer = ("<p class=\"missing\">No answer.</p>" if a.answer is None else markdown2html(a.answer))
+        parts.append(f"<div class=\"question\">{_MARKDOWN(a.question)}</div>")
+        answer = ("<p class=\"missing\">No answer.</p>" if a.answer is None else _MARKDOWN(a.answer))
         parts.append(f"<div class=\"answer\">{answer}</div>")
     if not s.answers:
         parts.append("<p class=\"missing\">No written question in this submission.</p>")

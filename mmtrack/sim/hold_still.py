@@ -5,6 +5,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
@@ -47,9 +48,11 @@ class HoldResult:
     finite: bool
 
 
-def simulate_hold(scenario: Scenario, duration: float = 2.0, **kwargs) -> HoldResult:
-    """Simulate the hold diagram for `duration` s and measure the object's drift from its start."""
-    hd = build_hold_diagram(scenario, **kwargs)
+def simulate_hold(scenario: Scenario, duration: float = 2.0, meshcat: Meshcat | None = None, **kwargs) -> HoldResult:
+    """Simulate the hold diagram for `duration` s and measure the object's drift from its start. With a
+    `meshcat`, the hold is drawn there and recorded (10 frames/s, published at the end: what
+    `mmtrack.sim.visualization.embedded_scene` embeds); its real-time factor then includes the drawing."""
+    hd = build_hold_diagram(scenario, meshcat=meshcat, **kwargs)
     plant, obj = hd.station.plant, hd.station.team.object_body
     sim = Simulator(hd.diagram)
     ApplySimulatorConfig(scenario.simulation.simulator, sim)
@@ -57,6 +60,8 @@ def simulate_hold(scenario: Scenario, duration: float = 2.0, **kwargs) -> HoldRe
     hd.station.apply_model_error(ctx)
     plant_ctx = plant.GetMyContextFromRoot(ctx)
     p0 = plant.EvalBodyPoseInWorld(plant_ctx, obj).translation().copy()
+    if meshcat is not None:
+        meshcat.StartRecording(frames_per_second=10.0)
     sim.Initialize()
     drift = []
     finite = True
@@ -69,6 +74,9 @@ def simulate_hold(scenario: Scenario, duration: float = 2.0, **kwargs) -> HoldRe
             break
         drift.append(np.linalg.norm(plant.EvalBodyPoseInWorld(plant_ctx, obj).translation() - p0))
     wall = time.perf_counter() - t0
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
     return HoldResult(
         duration_s=duration,
         object_drift_max_m=float(max(drift)) if drift else float("nan"),
