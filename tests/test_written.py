@@ -120,7 +120,7 @@ def test_written_answers_are_collected_per_student(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["ada.html", "bob.html", "eve.html", "index.html"]
     page = (out / "ada.html").read_text()
     assert "Written question: the super-ellipse's level sets" in page and f"{QUESTION} (5 points)" in page
-    assert r'it meets the axes at <span class="math">\(c \pm a\)</span>' in page  # rendered from markdown
+    assert r'it meets the axes at <span class="math">$c \pm a$</span>' in page  # rendered from markdown
     assert "&lt;script&gt;" in page and "<script>" not in page  # a student's HTML escaped
     assert BEGIN not in page and "No answer" not in page
     assert "src=" not in page and "<link" not in page  # self-contained: it loads nothing

@@ -22,12 +22,15 @@ from mmtrack.course.course_file import Assignment, Course
 from mmtrack.course.submission import submission_files
 from mmtrack.course.terms import ANSWER_PLACEHOLDER, ANSWER_TAG, QUESTION_TAG, tagged, without_terms
 
-# Raw HTML in a notebook's markdown is escaped: a student's answer cannot script the grader's page.
+# Raw HTML in a notebook's markdown is escaped: a student's answer cannot script the grader's page. Math
+# stays as the student typed it, `$...$` (nothing typesets it: the page loads nothing).
 _MARKDOWN = mistune.create_markdown(escape=True, plugins=["math", "table", "strikethrough"])
+_MARKDOWN.renderer.register("inline_math", lambda _, text: f'<span class="math">${html.escape(text)}$</span>')
+_MARKDOWN.renderer.register("block_math", lambda _, text: f'<div class="math">$${html.escape(text)}$$</div>\n')
 STYLE = ("body{font-family:sans-serif;max-width:50em;margin:2em auto;line-height:1.4}"
          ".question{background:#f4f4f4;padding:.5em 1em}.answer{border-left:4px solid #36c;padding:0 1em}"
-         ".missing{color:#b00;font-weight:bold}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
-         "padding:.2em .6em}")
+         ".missing{color:#b00;font-weight:bold}.math{font-family:monospace}table{border-collapse:collapse}"
+         "td,th{border:1px solid #ccc;padding:.2em .6em}")
 
 
 @dataclass(frozen=True)
