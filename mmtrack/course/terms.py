@@ -132,7 +132,7 @@ def sync_notebook(notebook: nbformat.NotebookNode, name: str, course: Course) ->
             text.source = without_terms(text.source)
     registered = {q.id: (a, q) for a in assignments for q in a.written}
     questions, answers = tagged(notebook, QUESTION_TAG), tagged(notebook, ANSWER_TAG)
-    for qid in registered.keys() | questions.keys():
+    for qid in sorted(registered.keys() | questions.keys()):
         if len(questions.get(qid, [])) != 1 or qid not in answers:
             raise SyncError(f"{name}: written question {qid!r} needs one markdown cell tagged `{QUESTION_TAG}{qid}` "
                             f"and its answer cell tagged `{ANSWER_TAG}{qid}` after it")
