@@ -69,16 +69,16 @@ def main() -> None:
     args = ap.parse_args()
     base = load_scenario(DATA / "paper.yaml")
     p_WO = plan_object(base).object_trajectory
+    if args.unicycle:
+        return unicycles(base, p_WO)
     print(f"paper scenario, K = {base.footprint.n_steps}, N = {base.team.n_robots}: {timed(base, p_WO)}")
     for K in (125, 250) if args.quick else (125, 250, 500, 1000):
         print(f"K = {K:4d}, N = 3: {timed(base, p_WO, n_steps=K)}")
     for N in (2, 3) if args.quick else (2, 3, 4):
         team = dataclasses.replace(base.team, n_robots=N)
         print(f"K =  250, N = {N}: {timed(dataclasses.replace(base, team=team), p_WO)}")
-    if not args.quick or args.unicycle:
+    if not args.quick:
         unicycles(base, p_WO)
-    if args.unicycle:
-        return
     for seed in (0,) if args.quick else (0, 1, 2):
         p_seed = p_WO if seed == base.seed else plan_object(base, seed).object_trajectory
         for N in (2, 3, 4):

@@ -1,0 +1,71 @@
+"""How cost grows with the team (not a test; prints a table): per team size N and base drive, MAPS²'s and
+the footprint planner's time, the closed loop's real-time factor and the IK's median and p99 solve time.
+
+    .venv/bin/python benchmarks/team_scaling.py                    # N = 2..6, every drive the scenario has
+    .venv/bin/python benchmarks/team_scaling.py --n 2 6 --runs 1   # the smallest and largest team
+
+Teams: N = 2, 3, 4 in the paper's ring around quick.yaml's 0.5 m box (one passage, 1.6 m gap); N = 4, 5, 6
+in two rows along data/beam.yaml's 1.8 m beam (a 1.9 m gap). Both worlds are 20-24 s tasks, so one row takes
+under a minute on an idle 2-core machine. Targets (issue 26): IK p99 < 50 ms at budget 10 for N <= 4,
+< 100 ms for N = 6. Timings on a loaded machine are not figures: run it alone.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+from closed_loop import measure
+
+from mmtrack.config.scenario import read_yaml, scenario_from_dict, set_path
+from mmtrack.planning.plan import plan_offline
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+CASES = [("quick", "ring", n) for n in (2, 3, 4)] + [("beam", "rows", n) for n in (4, 5, 6)]
+
+
+def scenario(world: str, n: int, drive: str | None):
+    """`world`'s scenario with N = n robots (and the bases' drive, if given)."""
+    data = read_yaml(DATA / f"{world}.yaml")
+    set_path(data, "team.n_robots", n)
+    if drive is not None:
+        set_path(data, "team.base.drive", drive)
+    return scenario_from_dict(data, source=f"{world} N={n}")
+
+
+def planning_times(s) -> tuple[float, float]:
+    """MAPS² and footprint wall times (s) of one offline plan."""
+    summary = plan_offline(s).summary()
+    return summary["maps2_time_s"], summary["footprint_time_s"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, nargs="*", default=[2, 3, 4, 5, 6], help="team sizes")
+    ap.add_argument("--runs", type=int, default=2, help="closed loops per row (the medians are printed)")
+    ap.add_argument("--drive", nargs="*", default=[None], help="team.base.drive values (default: the scenario's)")
+    args = ap.parse_args()
+    print(f"{'world':<6} {'layout':<6} {'N':>2} {'drive':<12} {'MAPS2 s':>8} {'footpr. s':>9} {'RTF':>5} "
+          f"{'IK p50':>7} {'IK p99':>7} {'fail':>5}")
+    for world, layout, n in CASES:
+        if n not in args.n:
+            continue
+        for drive in args.drive:
+            s = scenario(world, n, drive)
+            t0 = time.perf_counter()
+            try:
+                maps2, footprint = planning_times(s)
+                runs = [measure(s, None, 1) for _ in range(args.runs)]
+            except Exception as e:  # noqa: BLE001 - a case that does not plan or run: say so and go on
+                print(f"{world:<6} {layout:<6} {n:>2} {drive or 'default':<12} {type(e).__name__}: "
+                      f"{str(e).splitlines()[0]} ({time.perf_counter() - t0:.0f} s)")
+                continue
+            med = {k: statistics.median(r[k] for r in runs) for k in ("rtf", "ik_p50_ms", "ik_p99_ms", "ik_failures")}
+            print(f"{world:<6} {layout:<6} {n:>2} {drive or 'default':<12} {maps2:>8.2f} {footprint:>9.2f} "
+                  f"{med['rtf']:>5.2f} {med['ik_p50_ms']:>7.1f} {med['ik_p99_ms']:>7.1f} {med['ik_failures']:>5.0f}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
