@@ -131,10 +131,11 @@ def level_table(results: pd.DataFrame, axes: Sequence[Axis]) -> pd.DataFrame:
 
 def _outcomes(group: pd.DataFrame) -> dict[str, Any]:
     ok = group["status"].eq("ok")
-    rho = pd.to_numeric(group.get("stl_robustness_executed", pd.Series(dtype=float)), errors="coerce")
+    rho = pd.to_numeric(group.get("stl_robustness_executed", pd.Series(dtype=float)), errors="coerce").dropna()
     distance = pd.to_numeric(group.get("min_obstacle_distance_m", pd.Series(dtype=float)), errors="coerce")
     return {"runs": len(group), "succeeded": int(ok.sum()), "success_rate": float(ok.mean()) if len(group) else None,
-            "robustness_min": rho.min(), "robustness_median": rho.median(),
+            "robustness_min": rho.min() if len(rho) else float("nan"),
+            "robustness_median": rho.median() if len(rho) else float("nan"),
             "min_obstacle_distance_m": distance.min()}
 
 
