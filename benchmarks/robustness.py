@@ -37,6 +37,31 @@ def world_file(world: str, folder: Path) -> tuple[str, Path]:
     return path.stem, path
 
 
+def _num(value: float, fmt: str = "g") -> str:
+    return "–" if pd.isna(value) else format(value, fmt)
+
+
+def markdown(margins: pd.DataFrame, levels: pd.DataFrame) -> str:
+    """docs/results.md's two tables: the margin per axis and world (and the first failing magnitude),
+    then per axis, magnitude and world: succeeded / runs, least executed robustness, least obstacle
+    distance (mm)."""
+    worlds = list(dict.fromkeys(levels["world"]))
+    head = lambda first: [f"| {first} | " + " | ".join(f"`{w}`" for w in worlds) + " |",  # noqa: E731
+                          "|---" * (len(worlds) + 1) + "|"]
+    lines = head("perturbation: margin (first failure)")
+    for (axis, unit), group in margins.groupby(["axis", "unit"], sort=False):
+        rows = group.set_index("world").reindex(worlds).itertuples()
+        cells = [f"{_num(r.margin)} ({_num(r.first_failure)})" for r in rows]
+        lines.append(f"| {axis}" + (f", {unit}" if unit else "") + " | " + " | ".join(cells) + " |")
+    lines += ["", *head("perturbation, magnitude: succeeded, ρ min, d min (mm)")]
+    for (axis, magnitude), group in levels.groupby(["axis", "magnitude"], sort=False):
+        rows = group.set_index("world").reindex(worlds).itertuples()
+        cells = [f"{r.succeeded}/{r.runs}, " + _num(r.robustness_min, ".3f") + ", "
+                 + _num(1000 * r.min_obstacle_distance_m, ".0f") for r in rows]
+        lines.append(f"| {axis} {magnitude:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", nargs="+", default=list(WORLDS))
@@ -67,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     pd.set_option("display.max_colwidth", 120)
     print(levels.to_string(index=False, float_format="{:.3g}".format))
     print(margins.to_string(index=False, float_format="{:.3g}".format))
+    print(markdown(margins, levels))
     print(f"({time.perf_counter() - t0:.0f} s; {args.out})")
     return 0
 
