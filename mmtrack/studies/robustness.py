@@ -172,8 +172,7 @@ def fig_levels(levels: pd.DataFrame, hue: str | None = None) -> plt.Figure:
     axes = list(dict.fromkeys(levels["axis"]))
     quantities = (("success_rate", "success rate"), ("robustness_min", "executed robustness, min"),
                   ("min_obstacle_distance_m", "min obstacle distance (m)"))
-    fig, grid = plt.subplots(len(quantities), len(axes), figsize=(2.6 * len(axes), 6.5), squeeze=False,
-                             sharey="row")
+    fig, grid = plt.subplots(len(quantities), len(axes), figsize=(2.6 * len(axes), 6.5), squeeze=False)
     groups = list(levels.groupby(hue, sort=False)) if hue else [(None, levels)]
     for j, name in enumerate(axes):
         for label, group in groups:
@@ -187,6 +186,8 @@ def fig_levels(levels: pd.DataFrame, hue: str | None = None) -> plt.Figure:
         grid[i, 0].set_ylabel(title, fontsize="small")
         for ax in grid[i]:
             ax.axhline(0.0 if i else 1.0, color="tab:red", lw=0.8, ls="--")
+            if not i:
+                ax.set_ylim(-0.05, 1.1)
     if hue:
         grid[0, -1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small")
     fig.tight_layout()
