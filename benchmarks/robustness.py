@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from mmtrack.config.notebook import scenario_path
+from mmtrack.config.scenario import ScenarioError
 from mmtrack.studies.robustness import AXES, fig_levels, level_table, margin_table, run_robustness
 from mmtrack.studies.worlds import build_world, write_world
 
@@ -79,7 +81,11 @@ def main(argv: list[str] | None = None) -> int:
         name, path = world_file(world, args.out)
         until = args.paper_until if name == "paper" and args.paper_until is not None else args.until
         print(f"-- {name}: {path}, until {until or 'the horizon'} ({time.perf_counter() - t0:.0f} s)", flush=True)
-        results = run_robustness(path, args.out / name, axes, args.seeds, until, workers=args.workers)
+        try:
+            results = run_robustness(path, args.out / name, axes, args.seeds, until, workers=args.workers)
+        except ScenarioError as e:
+            print(f"robustness.py: error: {e}", file=sys.stderr)
+            return 2
         levels.append(level_table(results, axes).assign(world=name))
         margins.append(margin_table(results, axes).assign(world=name))
     levels, margins = pd.concat(levels, ignore_index=True), pd.concat(margins, ignore_index=True)
