@@ -1,7 +1,7 @@
 """Faults a run survives, each injected for real: the IK worker process killed (SIGKILL) or hung
 (SIGSTOP, with a short `ik.worker_timeout_s`) at a chosen step, an IK update whose solve raises (a
 plan that is not finite there), and a Meshcat whose port is taken. The run goes on, records each
-in `faults`, and is judged as usual."""
+in `faults`, and is judged as usual. A plant whose solver fails ends the run, judged on its span."""
 from __future__ import annotations
 
 import dataclasses
@@ -14,7 +14,9 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
+from mmtrack.config.scenario import read_yaml
 from mmtrack.evaluation.judge import judge
 from mmtrack.model.initial import initial_configuration
 from mmtrack.planning.plan import plan_offline
@@ -185,3 +187,22 @@ def test_a_meshcat_port_taken_does_not_stop_the_run(tmp_path):
     (fault,) = s["faults"]
     assert fault["kind"] == "meshcat_unavailable" and fault["t_s"] is None
     assert not (tmp_path / "run" / "recording.html").exists() and s["sim_time_s"] == 1.0
+
+
+def test_a_diverging_plant_stops_the_run_which_is_judged_on_its_span(tmp_path):
+    """A band-limited push of 20 kN on every base blows SAP up within half a second ("The Hessian of the
+    momentum cost ... is NaN"): the run stops there, writes its summary and exits 1 naming it."""
+    data = read_yaml("quick")
+    data["perturbations"] = {"seed": 1, "input_disturbance": {"kind": "band_limited", "base_xy": 20000.0,
+                                                              "bandwidth_hz": 5.0}}
+    scenario = tmp_path / "diverging.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    run = subprocess.run([sys.executable, "-m", "mmtrack.app.cli", "run", str(scenario), "--until", "3",
+                          "--no-meshcat", "--quiet", "--out", str(tmp_path / "run")], capture_output=True, text=True)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Traceback" not in run.stderr
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    (fault,) = [f for f in s["faults"] if f["kind"] == "physics_diverged"]
+    assert 0 < fault["t_s"] < 3 and fault["what"].startswith("the plant's solver failed: ")
+    assert s["sim_time_s"] <= fault["t_s"] and not s["success"]
+    assert any(r.startswith(f"the physics diverged at t = {fault['t_s']:g} s") for r in s["failure_reasons"])

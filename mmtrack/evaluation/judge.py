@@ -384,6 +384,8 @@ def is_success(e: Execution) -> tuple[bool, list[str]]:
     why = []
     if e.interrupted:
         why.append("the run was interrupted")
+    why += [f"the physics diverged at t = {f['t_s']:g} s ({f['what']})" for f in e.faults
+            if f["kind"] == "physics_diverged"]
     rho = e.stl_robustness_executed
     if rho is not None:
         if rho <= 0:

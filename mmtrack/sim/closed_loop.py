@@ -58,7 +58,7 @@ _POLL_S = 0.1  # s between checks on a worker that has not answered yet
 @dataclass(frozen=True)
 class Fault:
     """A fault a run survived: its `kind` (ik_solve_raised, ik_worker_exited, ik_worker_hung,
-    meshcat_unavailable), what happened at simulated time `t_s` (s; None: before the simulation)
+    meshcat_unavailable, physics_diverged: the plant's solver failed and the run stopped), what happened at simulated time `t_s` (s; None: before the simulation)
     and what the run did about it (`action`)."""
 
     kind: str
@@ -410,19 +410,26 @@ class ClosedLoop:
     simulator_config: SimulatorConfig
     meshcat: Meshcat | None = None
 
-    def result(self, context: Context, wall_time_s: float = 0.0, interrupted: bool = False) -> ClosedLoopResult:
-        """What the run in `context` (the diagram's) logged up to its current time."""
+    def result(self, context: Context, wall_time_s: float = 0.0, interrupted: bool = False,
+               stopped: Fault | None = None) -> ClosedLoopResult:
+        """What the run in `context` (the diagram's) logged up to its current time (`stopped`: the fault that
+        ended it early, after the IK's; logged states past a non-finite one are left out)."""
         log, u = self.state_logger.FindLog(context), self.actuation_logger.FindLog(context)
         ik = self.ik.log(self.ik.GetMyContextFromRoot(context))
         contacts = self.monitor.record(self.monitor.GetMyContextFromRoot(context))
-        return ClosedLoopResult(self.station, log.sample_times().copy(), log.data().T.copy(), u.sample_times().copy(),
-                                u.data().T.copy(), list(ik.steps), contacts, wall_time_s, ik.wait_s, interrupted,
-                                list(ik.faults))
+        t, x = log.sample_times().copy(), log.data().T.copy()
+        bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
+        if bad.size:
+            t, x = t[: bad[0]], x[: bad[0]]
+        return ClosedLoopResult(self.station, t, x, u.sample_times().copy(), u.data().T.copy(), list(ik.steps),
+                                contacts, wall_time_s, ik.wait_s, interrupted,
+                                [*ik.faults, *(() if stopped is None else (stopped,))])
 
     def run(self, until: float, context: Context | None = None, progress=None) -> ClosedLoopResult:
         """Simulate from `context` (the diagram's, at its time; default a fresh one at the config's
         `start_time`) up to `until` s, advancing to every multiple of 0.1 s on the way, and return
-        the run's result. Ctrl-C stops it cleanly and returns what was logged (`interrupted`). With
+        the run's result. Ctrl-C stops it cleanly and returns what was logged (`interrupted`); so does a
+        failure of the plant's solver (a `physics_diverged` fault: the run is judged on its span). With
         a `meshcat`, records the run. The scenario's model error is set in the context first
         (`Station.apply_model_error`).
 
@@ -438,7 +445,7 @@ class ClosedLoop:
             self.meshcat.StartRecording(frames_per_second=min(10.0, MAX_RECORDING_FRAMES / max(until - start, 1e-9)))
         sim.Initialize()
         ik_context = self.ik.GetMyContextFromRoot(sim.get_context())
-        interrupted = False
+        interrupted, stopped = False, None
         t0 = time.perf_counter()
         try:
             for t in np.append(np.arange(0.1, until - 1e-9, 0.1), until):
@@ -449,11 +456,15 @@ class ClosedLoop:
                     progress(float(t), time.perf_counter() - t0, self.ik.log(ik_context).steps[-1])
         except KeyboardInterrupt:
             interrupted = True
+        except RuntimeError as e:  # Drake's solver gave up (e.g. SAP's NaN Hessian): stop, keep what was logged
+            stopped = Fault("physics_diverged", f"the plant's solver failed: {str(e).strip().split('. ')[0]}",
+                            round(sim.get_context().get_time(), 4), "the run stopped there, judged on what it logged")
+            print(f"mmtrack: warning: {stopped}", file=sys.stderr, flush=True)
         wall = time.perf_counter() - t0
         if self.meshcat is not None:
             self.meshcat.StopRecording()
             self.meshcat.PublishRecording()
-        return self.result(sim.get_context(), wall, interrupted)
+        return self.result(sim.get_context(), wall, interrupted, stopped)
 
 
 def build_closed_loop(scenario: Scenario, pipeline: IKPipeline, meshcat: Meshcat | None = None,
