@@ -58,7 +58,8 @@ _POLL_S = 0.1  # s between checks on a worker that has not answered yet
 @dataclass(frozen=True)
 class Fault:
     """A fault a run survived: its `kind` (ik_solve_raised, ik_worker_exited, ik_worker_hung,
-    meshcat_unavailable, physics_diverged: the plant's solver failed and the run stopped), what happened at simulated time `t_s` (s; None: before the simulation)
+    meshcat_unavailable, physics_diverged: the plant's solver failed and the run stopped), what happened
+    at simulated time `t_s` (s; None: before the simulation)
     and what the run did about it (`action`)."""
 
     kind: str
