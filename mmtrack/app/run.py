@@ -95,6 +95,8 @@ def write_run_outputs(folder: Path, scenario: Scenario, result, report: judge.Ru
     _save(figures.fig_object_error(report.log), fig_dir / "object_position_error.png")
     _save(figures.fig_object_tracking(report.log), fig_dir / "object_trajectory_tracking.png")
     _save(figures.fig_base_tracking(report.log, result.team.n), fig_dir / "base_footprint_tracking.png")
+    if "base0_lateral_speed_m_s" in report.log:
+        _save(figures.fig_lateral_slip(report.log, result.team.n), fig_dir / "lateral_slip.png")
     nq = result.team.plant.num_positions()
     crossings = report.execution.passages
     times = [c["time_s"] for c in crossings] or figures.passage_times(scenario, report.log)

@@ -120,11 +120,24 @@ class ObjectSpec:
 
 @dataclass(config=_STRICT)
 class BaseSpec:
-    """A holonomic mobile base: a cylinder of `radius`, `height` (the arm's mount height) and `mass`."""
+    """A mobile base: a cylinder of `radius`, `height` (the arm's mount height) and `mass`, driven
+    holonomically or as a differential drive (docs/physics.md, "The differential base")."""
 
     radius: float = Field(default=0.3, gt=0)
     height: float = Field(default=0.3, gt=0)
     mass: float = Field(default=40.0, gt=0)
+    # holonomic: the base's x, y and yaw each have a PD actuator. differential: only a force along the
+    # heading (the PD law's component along it, mmtrack.sim.control) and the yaw's PD; tyres resist lateral
+    # motion (mmtrack.sim.tyres). A differential team's footprint plans unicycles (footprint.holonomic false).
+    drive: Literal["holonomic", "differential"] = "holonomic"
+    # Differential: the tyres' lateral force -c (n . v) n, v the base's velocity and n its lateral unit vector.
+    # Explicit in the plant's step: c * time_step must stay below the base's mass (checked).
+    lateral_damping: float = Field(default=3000.0, gt=0)
+    # Differential: the drive force along the heading is clipped to this magnitude.
+    drive_force_limit: float = Field(default=2000.0, gt=0)
+    # Differential: the lateral slip a run may show, the largest sideways displacement of a base over any
+    # 1 s (summary.json lateral_slip.max_drift_m); more fails the run.
+    lateral_slip_bound: float = Field(default=0.05, gt=0)
 
 
 @dataclass(config=_STRICT)
@@ -294,6 +307,12 @@ class IKParams:
     grasp_tolerance: float = Field(default=2.0e-3, gt=0)
     object_error_tolerance: float = Field(default=0.1, gt=0)
     max_joint_step: float = Field(default=1.0, gt=0)  # rad or m per update: larger is a jump
+    # Differential bases (team.base.drive): each base's displacement between consecutive IK targets stays
+    # along its heading, |n . (b - b_prev)| <= lateral_band (m per update, n the lateral unit vector of the
+    # previous target's yaw), and its yaw within yaw_band_deg of the plan's heading (either way along it: the
+    # base drives backwards too).
+    lateral_band: float = Field(default=0.002, gt=0)
+    yaw_band_deg: float = Field(default=20.0, gt=0)
     # The wall-clock wait for an answer of the IK worker process once it is ready (mmtrack.sim.closed_loop
     # .IKPipeline): past it, the worker counts as hung and is replaced.
     worker_timeout_s: float = Field(default=10.0, gt=0)
@@ -564,6 +583,13 @@ class Scenario:
     simulation: SimulationParams = field(default_factory=SimulationParams)
     perturbations: PerturbationsParams = field(default_factory=PerturbationsParams)
 
+    @model_validator(mode="after")
+    def _unicycle_footprint(self):
+        if self.team.base.drive == "differential" and self.footprint.holonomic:
+            raise ValueError("footprint.holonomic: true plans holonomic bases, but team.base.drive is differential, "
+                             "whose bases follow only unicycle plans: set it false or leave it out")
+        return self
+
     @cached_property
     def clearance(self) -> ObstacleClearance:
         """`clearance(p_W (..., 3)) -> (...,)`: signed distance (m) from world points to the nearest
@@ -592,7 +618,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
         raise ScenarioError("(top level)", f"{source} must be a mapping of fields, got {type(data).__name__}")
     check_moves(data)
     try:
-        scenario = _ADAPTER.validate_python({k: v for k, v in data.items() if k != "format"})
+        scenario = _ADAPTER.validate_python(_drive_derived({k: v for k, v in data.items() if k != "format"}))
     except ValidationError as e:
         err = e.errors()[0]
         loc = tuple(err["loc"])
@@ -610,6 +636,16 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
         raise ScenarioError(_field_path(loc), msg.replace("\n", " ")) from None
     check_world(scenario)
     return scenario
+
+
+def _drive_derived(data: dict) -> dict:
+    """`data` with `footprint.holonomic: false` where the team's bases are differential and the file leaves
+    the footprint's kind unsaid (a differential base follows only unicycle plans); a copy when changed."""
+    team, footprint = data.get("team"), data.get("footprint") or {}
+    base = team.get("base") if isinstance(team, dict) else None
+    if not isinstance(base, dict) or base.get("drive") != "differential" or not isinstance(footprint, dict):
+        return data
+    return data if "holonomic" in footprint else {**data, "footprint": {**footprint, "holonomic": False}}
 
 
 def upgrade_file(path: str | Path, out: str | Path | None = None) -> list[str]:
@@ -775,6 +811,10 @@ def check_world(s: Scenario) -> None:
     if dt > dt_max:
         raise ScenarioError("simulation.plant.time_step", f"{dt:g} s exceeds {dt_max:.3g} s, the largest step the "
                             f"{s.team.grasp_model} grasp stays stable with (see mmtrack.config.scenario.max_time_step)")
+    c, m = s.team.base.lateral_damping, s.team.base.mass
+    if s.team.base.drive == "differential" and c * dt >= m:
+        raise ScenarioError("team.base.lateral_damping", f"{c:g} N*s/m times the plant step {dt:g} s must stay below "
+                            f"the base's mass {m:g} kg (the tyres' damping is explicit in the step)")
     g = team_layout(s.team).grasp_O
     if np.any(np.abs(g[:, 0]) > 0.5 * s.object.size[0]) or np.any(np.abs(g[:, 1]) > 0.5 * s.object.size[1]):
         field = "team.row_spacing" if s.team.formation == "rows" and np.any(np.abs(g[:, 0]) > 0.5 * s.object.size[0]) \

@@ -192,6 +192,18 @@ def fig_base_tracking(log: pd.DataFrame, n: int) -> plt.Figure:
     return fig
 
 
+def fig_lateral_slip(log: pd.DataFrame, n: int) -> plt.Figure:
+    """Differential bases: each base's sideways speed n_i . v_Bi (the tyres' slip, `judge.lateral_speeds`)."""
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for i in range(n):
+        ax.plot(log.t, 1000 * log[f"base{i}_lateral_speed_m_s"], label=f"robot {i}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("n_i . v_i [mm/s]")
+    ax.set_title("Differential bases: lateral slip")
+    ax.legend(fontsize=8)
+    return fig
+
+
 def passage_times(scenario: Scenario, log: pd.DataFrame, near: float = 1.5, n_max: int = 6) -> list[float]:
     """One time per passage for the snapshots: for each stretch of the run in which the object's
     clearance is below `near` m, the moment of its closest approach (at most `n_max`, closest first)."""

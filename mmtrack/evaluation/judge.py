@@ -5,7 +5,8 @@ the STL robustness (on a run shorter than the formula's horizon, its bounds over
 of the run and the verdict they give: `mmtrack.task.stl.robustness_bounds`), and the full
 collision geometry (the meshes' convex hulls, not the planning boxes) for the distances to
 obstacles and between forbidden pairs (eq:selfcollision: links of different robots, links and the
-object except at the grasping hands, bases with each other).
+object except at the grasping hands, bases with each other). Differential bases: their sideways slip
+(`lateral_slip`), judged against `team.base.lateral_slip_bound`.
 """
 from __future__ import annotations
 
@@ -24,10 +25,12 @@ from mmtrack.model.team import Team
 from mmtrack.planning.references import PlanSamples
 from mmtrack.sim.closed_loop import ClosedLoopResult, Fault
 from mmtrack.sim.station import Station
+from mmtrack.sim.tyres import lateral_unit
 from mmtrack.task import stl
 from mmtrack.task.spec import task_formula
 
 DISTANCE_HORIZON = 1.0  # m: pairs farther apart than this are reported as ">= 1 m"
+SLIP_WINDOW = 1.0  # s: lateral_slip.max_drift_m is the largest sideways displacement of a base over this long
 
 
 def object_positions(team: Team, x: np.ndarray) -> np.ndarray:
@@ -39,6 +42,31 @@ def object_positions(team: Team, x: np.ndarray) -> np.ndarray:
 def base_positions(team: Team, x: np.ndarray) -> np.ndarray:
     """b_i (T, N, 2) from logged plant states."""
     return np.stack([x[:, r.q_indices[:2]] for r in team.robots], axis=1)
+
+
+def lateral_speeds(team: Team, x: np.ndarray) -> np.ndarray:
+    """n_i . v_Bi (T, N) m/s: each base's sideways speed (n_i its lateral unit vector, world frame) in logged
+    plant states x (T, nq + nv)."""
+    nq = team.plant.num_positions()
+    v = np.stack([x[:, nq + r.v_indices[:2]] for r in team.robots], axis=1)
+    yaw = np.stack([x[:, r.q_indices[2]] for r in team.robots], axis=1)
+    return np.sum(lateral_unit(yaw) * v, axis=-1)
+
+
+def lateral_slip(scenario: Scenario, team: Team, t: np.ndarray, x: np.ndarray) -> dict | None:
+    """summary.json's `lateral_slip` of differential bases (None for holonomic ones) from the logged states x
+    (T, nq + nv) at times t (T,) s: the largest and the RMS sideways speed (m/s) over bases and samples, and
+    the largest sideways drift |integral of n . v dt| (m, trapezoids) of a base over any SLIP_WINDOW s (the whole
+    run when shorter), with the bound the run is judged against and the tyres' damping."""
+    base = scenario.team.base
+    if base.drive != "differential" or len(t) == 0:
+        return None
+    v = lateral_speeds(team, x)
+    swept = np.concatenate([np.zeros((1, team.n)), np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t)[:, None], axis=0)])
+    end = np.searchsorted(t, t + SLIP_WINDOW, side="right") - 1
+    return {"max_speed_m_s": float(np.abs(v).max()), "rms_speed_m_s": float(np.sqrt(np.mean(v**2))),
+            "max_drift_m": float(np.abs(swept[end] - swept).max()), "window_s": SLIP_WINDOW,
+            "bound_m": base.lateral_slip_bound, "lateral_damping_N_s_per_m": base.lateral_damping}
 
 
 @dataclass
@@ -228,9 +256,13 @@ class Execution:
     actuation: dict  # per joint group (`Actuation.summary`)
     passages: list[dict]  # `Passage` fields, one per crossing in time order
     faults: list[dict]  # `Fault` fields, one per fault the run survived, in time order
+    lateral_slip: dict | None = None  # differential bases only (`lateral_slip`); absent from as_dict otherwise
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if d["lateral_slip"] is None:
+            del d["lateral_slip"]
+        return d
 
 
 @dataclass
@@ -260,6 +292,7 @@ class _Samples:
     object_error: np.ndarray  # (T,) m, |p_WO - p_WO_des|
     base_error: np.ndarray  # (T, N) m, |b_i - b_i_des|
     stretch: np.ndarray  # (T, N) m, `grasp_stretch`
+    lateral_speed: np.ndarray | None  # (T, N) m/s, `lateral_speeds` of differential bases; None otherwise
 
 
 def _sample(plan: PlanSamples, result: ClosedLoopResult, p_WO: np.ndarray, sample_period: float) -> _Samples:
@@ -272,8 +305,9 @@ def _sample(plan: PlanSamples, result: ClosedLoopResult, p_WO: np.ndarray, sampl
     desired = np.array([plan.at(tk)[0] for tk in ts])
     b_des = np.array([plan.at(tk)[1] for tk in ts])
     b = base_positions(team, x[idx])
+    lateral = lateral_speeds(team, x[idx]) if team.scenario.team.base.drive == "differential" else None
     return _Samples(ts, qs, p_WO[idx], desired, b, b_des, np.linalg.norm(p_WO[idx] - desired, axis=1),
-                    np.linalg.norm(b - b_des, axis=2), grasp_stretch(team, qs))
+                    np.linalg.norm(b - b_des, axis=2), grasp_stretch(team, qs), lateral)
 
 
 def _stl_fields(scenario: Scenario, t: np.ndarray, p_WO: np.ndarray) -> dict:
@@ -337,6 +371,7 @@ def _execution(scenario: Scenario, result: ClosedLoopResult, s: _Samples, dist: 
         actuation=torques.summary(),
         passages=[],
         faults=[dataclasses.asdict(f) for f in (*faults, *result.faults)],
+        lateral_slip=lateral_slip(scenario, result.team, result.t, result.x),
     )
 
 
@@ -352,6 +387,8 @@ def _log(result: ClosedLoopResult, s: _Samples, dist: DistanceSeries) -> pd.Data
         log[f"base{i}_x_des"], log[f"base{i}_y_des"] = s.b_des[:, i, 0], s.b_des[:, i, 1]
         log[f"base{i}_error_m"] = s.base_error[:, i]
         log[f"grasp{i}_stretch_m"] = s.stretch[:, i]
+        if s.lateral_speed is not None:
+            log[f"base{i}_lateral_speed_m_s"] = s.lateral_speed[:, i]
     log["min_obstacle_distance_m"] = dist.obstacle
     log["min_self_distance_m"] = dist.self_pairs
     ik_t = np.array([step.t for step in result.ik_steps])
@@ -399,6 +436,10 @@ def is_success(e: Execution) -> tuple[bool, list[str]]:
         why.append(f"collision with an obstacle: {e.min_obstacle_pair} ({e.min_obstacle_distance_m:.3f} m)")
     if e.min_self_distance_m <= 0:
         why.append(f"self collision: {e.min_self_pair} ({e.min_self_distance_m:.3f} m)")
+    slip = e.lateral_slip
+    if slip is not None and slip["max_drift_m"] > slip["bound_m"]:
+        why.append(f"a differential base slipped {100 * slip['max_drift_m']:.1f} cm sideways within "
+                   f"{slip['window_s']:g} s (team.base.lateral_slip_bound {100 * slip['bound_m']:.1f} cm)")
     c = e.contacts
     if c["count"]:
         why.append(f"{c['count']} contact samples at the physics steps, first at t = {c['first_time_s']:.3f} s, "

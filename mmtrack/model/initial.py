@@ -14,11 +14,15 @@ from mmtrack.model.panda import Q_READY
 from mmtrack.model.team import X_WO_start, build_team
 
 
-def initial_configuration(scenario: Scenario) -> np.ndarray:
+def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None) -> np.ndarray:
     """The consistent initial configuration q0 (10 N,): the robots' coordinates in the paper's
     order with the bases in the nominal formation around the object's start and every TCP on
     its grasp frame (exact to 1e-6 m, 1e-5 rad). Compute it once and pass it on (`add_team`,
     the station, the IK).
+
+    `headings` (N,) rad, for differential bases (`team.base.drive`; ignored for holonomic ones): the unicycle
+    plan's start headings; each base starts on its heading's line, the direction nearest its nominal yaw
+    (the bases turned in place before the start, as the plan's free first heading lets them).
 
     Raises ScenarioError naming `team.formation_radius` when a robot cannot reach its grasp.
     """
@@ -26,6 +30,11 @@ def initial_configuration(scenario: Scenario) -> np.ndarray:
     plant = team.plant
     X_WO = X_WO_start(scenario)
     q = plant.GetDefaultPositions().copy()
+    if headings is not None and scenario.team.base.drive == "differential":
+        yaw, joint1 = (np.array([r.q_indices[j] for r in team.robots]) for j in (2, 3))
+        turn = (np.asarray(headings, float) - q[yaw] + np.pi / 2) % np.pi - np.pi / 2
+        q[yaw] += turn
+        q[joint1] -= turn  # the arm's first guess points where it did
     ik = InverseKinematics(plant, with_joint_limits=True)
     prog, qv = ik.prog(), ik.q()
     fixed = np.setdiff1d(np.arange(plant.num_positions()), np.concatenate([r.q_indices[3:] for r in team.robots]))

@@ -1,4 +1,4 @@
-"""The team's plant in Drake: N Pandas on holonomic mobile bases rigidly grasping one box, in the world.
+"""The team's plant in Drake: N Pandas on mobile bases (holonomic or differential) rigidly grasping one box.
 
 Frames (monogram notation): W world, O object, B_i base of robot i (on the floor, at the
 base's centre), E_i the hand's TCP (`panda_hand_tcp`), G_i the grasp frame on the object.
@@ -44,6 +44,7 @@ from mmtrack.model.panda import ARM_JOINTS, Q_READY, Collision, Visual, add_pand
 
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 BASE_EFFORT = (2000.0, 2000.0, 500.0)  # N, N, N*m
+DRIVEN_JOINTS = ("base_x", "base_y")  # a differential base's: driven only along its heading
 OBJECT_RGBA = (0.2, 0.45, 0.85, 1.0)
 
 
@@ -191,14 +192,26 @@ def _add_robot(plant: MultibodyPlant, scenario: Scenario, i: int, collision: Col
         plant.GetFrameByName("panda_link0", model),
         RigidTransform([0, 0, scenario.team.base.height]),
     )
-    for j, effort in zip(joints, BASE_EFFORT):
+    differential = scenario.team.base.drive == "differential"
+    for j, effort in zip(joints, base_efforts(scenario)):
         plant.AddJointActuator(f"{j.name()}_motor", j, effort)
     if pd_gains is not None:
         kp, kv = (g[10 * i : 10 * i + 10] for g in pd_gains)
         names = [j.name() for j in joints] + list(ARM_JOINTS)
         for name, p, d in zip(names, kp, kv):
+            if differential and name in DRIVEN_JOINTS:
+                continue  # the drive force along the heading comes from the controller (mmtrack.sim.control)
             plant.GetJointActuatorByName(f"{name}_motor", model).set_controller_gains(PdControllerGains(p=p, d=d))
     return model, joints, base
+
+
+def base_efforts(scenario: Scenario) -> tuple[float, float, float]:
+    """The base actuators' effort limits (N, N, N*m): a differential base's x and y carry its drive force
+    along the heading, at most `team.base.drive_force_limit` on each axis."""
+    if scenario.team.base.drive == "differential":
+        f = scenario.team.base.drive_force_limit
+        return (f, f, BASE_EFFORT[2])
+    return BASE_EFFORT
 
 
 def _add_object(plant: MultibodyPlant, scenario: Scenario, visual: Visual) -> RigidBody:

@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.solvers import SnoptSolver, SolverOptions
 
-from mmtrack.config.scenario import IKParams, Scenario
+from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
 from mmtrack.model.initial import initial_configuration
 from mmtrack.online.collision import base_sphere_radius
@@ -99,13 +99,16 @@ def _snopt_options(iterations: int, step_limit: float) -> SolverOptions:
     return o
 
 
-def _refusal(p: IKParams, s: SolveData, rec: IKRecord, x: np.ndarray, q_prev: np.ndarray) -> str:
+def _refusal(problem: IKProblem, s: SolveData, rec: IKRecord, x: np.ndarray, q_prev: np.ndarray) -> str:
     """Why the solution x (its record `rec`) is not usable as a target at all, or '' when it is."""
-    tol = 1e-6
+    p, tol = problem.params, 1e-6
     if not np.all(np.isfinite(x)):
         return "non-finite solution"
     if np.any(x < s.lower - tol) or np.any(x > s.upper + tol):
         return "bounds violated"
+    excess = 0.0 if s.lateral is None else problem.differential.lateral_excess(s, x)
+    if excess > tol:
+        return f"a differential base moved sideways {excess * 1e3:.2f} mm beyond ik.lateral_band"
     if rec.grasp_error_p > p.grasp_tolerance or rec.grasp_error_R > p.grasp_tolerance / GRASP_LEVER:
         return f"grasp violated ({rec.grasp_error_p * 1e3:.1f} mm, {math.degrees(rec.grasp_error_R):.2f} deg)"
     if rec.min_distance <= 0.0 or rec.min_self_distance <= 0.0:
@@ -151,10 +154,15 @@ class OnlineIK:
         return np.mean([X_WO.translation() for X_WO in X], axis=0), RollPitchYaw(X[0].rotation()).vector()
 
     def q0(self, b_ref: np.ndarray, yaw_ref: np.ndarray) -> np.ndarray:
-        """The reference posture q0 (10 N,): bases at the footprint reference, arms at the initial grasp."""
+        """The reference posture q0 (10 N,): bases at the footprint reference, arms at the initial grasp. A
+        differential base turns with its heading away from its start, its arm's joint 1 the other way (the arm
+        keeps its bearing in the world: the posture term does not hold the base's yaw back)."""
+        L = self.layout
         q = self.q_initial.copy()
-        q[self.layout.base_xy] = b_ref
-        q[self.layout.yaw] = yaw_ref
+        q[L.base_xy] = b_ref
+        q[L.yaw] = yaw_ref
+        if self.problem.differential is not None:
+            q[L.joint1] -= yaw_ref - self.q_initial[L.yaw]
         return q
 
     def collision_active(self, x_od: np.ndarray) -> bool:
@@ -198,11 +206,15 @@ class OnlineIK:
         p, L = self.params, self.layout
         b_ref = np.asarray(b_ref, float).reshape(L.n, 2)
         yaw_prev = q_prev[L.yaw]
-        # Any footprint source: take each yaw reference on the branch nearest the previous yaw.
-        yaw_ref = yaw_prev + _wrap(np.asarray(yaw_ref, float).reshape(L.n) - yaw_prev)
+        # Any footprint source: take each yaw reference on the branch nearest the previous yaw (a differential
+        # base's heading either way along it: it drives backwards too).
+        diff = self.problem.differential
+        wrap = _wrap if diff is None else _wrap_half
+        yaw_ref = yaw_prev + wrap(np.asarray(yaw_ref, float).reshape(L.n) - yaw_prev)
         x_od = np.asarray(x_od, float).copy()
         rpy0 = [0.0, 0.0, math.radians(self.scenario.object.yaw_deg) if yaw_o_ref is None else yaw_o_ref]
         lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy])
+        lateral = None if diff is None else diff.bounds(lower, upper, yaw_ref, q_prev)
         return SolveData(
             x_od=x_od,
             origin=L.join(self.q0(b_ref, yaw_ref), x_od, rpy0),
@@ -211,6 +223,7 @@ class OnlineIK:
             route=route or self.route,
             obstacles=collision and self.collision_active(x_od),
             self_pairs=collision and p.self_collision,
+            lateral=lateral,
         )
 
     def _warm_start(self, s: SolveData, x_prev: np.ndarray, p_prev: np.ndarray) -> np.ndarray:
@@ -238,8 +251,10 @@ class OnlineIK:
             e = self.problem.evaluate(s, x, collision=False)
             if np.abs(e["res"]).max() < 1e-6:
                 break
-            J = e["J_res"]
-            x = np.clip(x - J.T @ np.linalg.solve(J @ J.T + 1e-9 * np.eye(len(J)), e["res"]), s.lower, s.upper)
+            J, res = e["J_res"], e["res"]
+            if s.lateral is not None:
+                J, res = self.problem.differential.with_lateral_rows(s, x, J, res)
+            x = np.clip(x - J.T @ np.linalg.solve(J @ J.T + 1e-9 * np.eye(len(J)), res), s.lower, s.upper)
         return x
 
     def _accepted(self, s: SolveData, t_k: float, x_sol: np.ndarray, x_prev: np.ndarray, q_prev: np.ndarray,
@@ -247,7 +262,7 @@ class OnlineIK:
         """The record of x_sol, or of x_prev with `success=False` and the reason when x_sol is refused."""
         evaluations = s.evaluations
         record = self._record(s, t_k, x_sol, info, budget, evaluations)
-        reason = _refusal(self.params, s, record, x_sol, q_prev)
+        reason = _refusal(self.problem, s, record, x_sol, q_prev)
         prev_error = float(np.linalg.norm(p_prev - s.x_od))
         if not reason and record.object_error > self.params.object_error_tolerance:
             if record.object_error < prev_error:
@@ -309,6 +324,11 @@ class OnlineIK:
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _wrap_half(a: np.ndarray) -> np.ndarray:
+    """a (rad) modulo pi, in [-pi/2, pi/2): the nearest branch of a heading's line."""
+    return (a + np.pi / 2) % np.pi - np.pi / 2
 
 
 # ----------------------------------------------------------------- references

@@ -10,6 +10,7 @@ Decision vector x = [q_1 .. q_N, p_WO, rpy_WO]: every robot's q_i = [b_x, b_y, y
     s.t.    X_WO X_OGi P = X_WEi(q_i) X_GiE P  for 3 points P of each hand  (13b), (13c) rigidp, rigidr
             ||b_i - b_j|| >= 2 r_base + self_d_safe                         (eq:selfcollision, bases)
             b_ref - nu <= b_i <= b_ref + nu, holding the previous b_i       (13d) line_passage:blim
+            |n(psi_i) . (b_i - b_i,prev)| <= lateral_band, |yaw_i - yaw_ref| <= band  (differential bases)
             joint limits
             |roll|, |pitch| <= object_tilt
     with the hand poses X_WEi = f(q_i) from the plant's kinematics            (13e) line_passage:fk
@@ -27,6 +28,12 @@ Costs and constraints are single evaluators that compute the kinematics once per
 in a loop compiled by numba, `_grasp_rows`), on SNOPT's v = x - origin. Each solve builds its own
 MathematicalProgram (`IKProblem.program`) bound to that solve's `SolveData`. The collision terms
 come from `mmtrack.online.collision` by either route.
+
+Differential bases (`team.base.drive`): each base moves between consecutive targets along its heading, the
+unicycle footprint's row in the IK: |n(psi_i) . (b_i - b_i,prev)| <= `lateral_band` (m per update, n the
+lateral unit vector at the mid-step heading psi_i = (yaw_i,prev + yaw_i) / 2), and the yaw bounded to
+`yaw_band_deg` around the plan's heading (`DifferentialBases`); the reference posture
+q0 turns each arm's joint 1 against its base's turn (`OnlineIK.q0`).
 """
 from __future__ import annotations
 
@@ -129,6 +136,7 @@ class DecisionLayout:
         self.rpy_WO = slice(nr + 3, nr + 6)
         self.base_xy = self.ROBOT_SIZE * np.arange(n)[:, None] + np.array([0, 1])  # (N, 2): robot i's b_x, b_y
         self.yaw = slice(2, nr, self.ROBOT_SIZE)  # (N,)
+        self.joint1 = slice(3, nr, self.ROBOT_SIZE)  # (N,) each arm's first joint
         self.posture = np.r_[self.robots, self.rpy_WO]  # the posture term's entries: robots and rpy_WO
         # Plant side.
         start = team.object_body.floating_positions_start()
@@ -208,6 +216,8 @@ class SolveData:
     route: Route
     obstacles: bool  # robot-obstacle term active (selective activation)
     self_pairs: bool  # self-collision term active
+    # differential bases: the previous target's bases (N, 2) m, yaws (N,) rad (`DifferentialBases.lateral`); else None
+    lateral: tuple[np.ndarray, np.ndarray] | None = None
     evaluations: int = 0  # kinematics evaluations
     pairs: PairCache = field(default_factory=PairCache)  # the collision pairs screened once, not per evaluation
     x: np.ndarray | None = None  # where `kinematics` was evaluated
@@ -229,6 +239,54 @@ def _distance_routes(p: IKParams, it: IKTeam) -> dict[Route, AnalyticDistances |
 
 
 @dataclass(frozen=True)
+class DifferentialBases:
+    """The rows of differential bases (`team.base.drive`) in eq_passage:ik: the yaw band and the sideways steps
+    (see the module docstring)."""
+
+    layout: DecisionLayout
+    params: IKParams
+
+    def bounds(self, lower: np.ndarray, upper: np.ndarray, yaw_ref: np.ndarray,
+               q_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each yaw in [yaw_ref - band, yaw_ref + band] (rad, `yaw_band_deg`; yaw_ref (N,) on the branch nearest the
+        previous yaw), clipped to what one update can reach from the previous target q_prev (10 N,), set in
+        `lower`, `upper` (nx,); returns `SolveData.lateral`."""
+        L, band, reach = self.layout, math.radians(self.params.yaw_band_deg), self.params.max_joint_step
+        yaw_prev = q_prev[L.yaw]
+        lower[L.yaw] = np.clip(yaw_ref - band, yaw_prev - reach, yaw_prev + reach)
+        upper[L.yaw] = np.clip(yaw_ref + band, yaw_prev - reach, yaw_prev + reach)
+        return q_prev[L.base_xy], yaw_prev
+
+    def with_lateral_rows(self, s: SolveData, x: np.ndarray, J: np.ndarray,
+                          res: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows J (m, nx) and residuals res (m,) of a projection step at x with the sideways steps' rows appended
+        (residual: their excess over `lateral_band`, so that the step keeps them in it)."""
+        band = self.params.lateral_band
+        e, J_lat = self.lateral(s, x)
+        return np.vstack([J, J_lat]), np.concatenate([res, e - np.clip(e, -band, band)])
+
+    def lateral(self, s: SolveData, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each base's sideways step e_i = n(psi_i) . (b_i - b_i,prev) (N,) m from the previous
+        target (s.lateral), n(psi) = (-sin psi, cos psi) at the mid-step heading psi_i = (yaw_i,prev + yaw_i) / 2
+        (the footprint's unicycle row), and its Jacobian (N, nx); |e_i| <= `lateral_band`."""
+        L = self.layout
+        b_prev, yaw_prev = s.lateral
+        db, psi = x[L.base_xy] - b_prev, 0.5 * (yaw_prev + x[L.yaw])
+        sn, cs = np.sin(psi), np.cos(psi)
+        e = -sn * db[:, 0] + cs * db[:, 1]
+        J = np.zeros((L.n, L.nx))
+        rows = np.arange(L.n)
+        J[rows, L.base_xy[:, 0]], J[rows, L.base_xy[:, 1]] = -sn, cs
+        J[rows, np.arange(L.nx)[L.yaw]] = -0.5 * (cs * db[:, 0] + sn * db[:, 1])
+        return e, J
+
+    def lateral_excess(self, s: SolveData, x: np.ndarray) -> float:
+        """How far (m) the sideways steps at x exceed `lateral_band` (0 inside it)."""
+        e = self.lateral(s, x)[0]
+        return float(np.max(np.abs(e) - self.params.lateral_band, initial=0.0))
+
+
+@dataclass(frozen=True)
 class IKProblem:
     """eq_passage:ik on the IK plant: its layout, grasp points and limits, a solve's bounds (13d), the distance
     routes, the posture term (13a, 1st: w_q ||v[posture]||^2 on v = x - origin), the evaluators of the other
@@ -241,6 +299,7 @@ class IKProblem:
     limits: IKLimits
     posture: QuadraticCost
     params: IKParams
+    differential: DifferentialBases | None = None  # differential bases only (team.base.drive)
 
     @classmethod
     def of(cls, scenario: Scenario, ik_team: IKTeam) -> IKProblem:
@@ -252,7 +311,8 @@ class IKProblem:
         limits = IKLimits.of(scenario, team, L)
         n_reg = len(L.posture)
         posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
-        return cls(ik_team, L, grasp, routes, limits, posture, p)
+        differential = DifferentialBases(L, p) if scenario.team.base.drive == "differential" else None
+        return cls(ik_team, L, grasp, routes, limits, posture, p, differential)
 
     def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One solve's bounds on x (nx,) for the footprint reference b_ref and the previous bases b_prev (N, 2) m.
@@ -262,13 +322,14 @@ class IKProblem:
         what one update can reach: a team behind its plan, or kept off it where the plan asks what the
         arms cannot do, is led back over several updates. Without the previous bases in the band the
         warm start breaks the grasp, the fixed budget ends off the grasp, and the next updates are
-        refused in a row."""
+        refused in a row. A differential base is held wherever it is (its lateral row would make a band it must
+        move sideways to enter infeasible): it drives back into its band along its heading."""
         p, L = self.params, self.layout
         lower, upper = self.limits.lower.copy(), self.limits.upper.copy()
-        reach = p.max_joint_step
+        reach, hold = p.max_joint_step, math.inf if self.differential is not None else p.base_hold
         lo, hi = b_ref - p.base_tolerance, b_ref + p.base_tolerance
-        lower[L.base_xy] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - p.base_hold)), b_prev - reach, b_prev + reach)
-        upper[L.base_xy] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + p.base_hold)), b_prev - reach, b_prev + reach)
+        lower[L.base_xy] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - hold)), b_prev - reach, b_prev + reach)
+        upper[L.base_xy] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + hold)), b_prev - reach, b_prev + reach)
         return lower, upper
 
     def program(self, s: SolveData) -> tuple[MathematicalProgram, np.ndarray]:
@@ -284,6 +345,10 @@ class IKProblem:
         ub = np.concatenate([np.zeros(9 * L.n), np.full(n_pairs, np.inf)])
         prog.AddConstraint(drake_evaluator(partial(self._constraints, s)), lb, ub, v)
         prog.AddBoundingBoxConstraint(s.lower - s.origin, s.upper - s.origin, v)
+        if s.lateral is not None:
+            band = np.full(L.n, self.params.lateral_band)
+            rows = self.differential.lateral
+            prog.AddConstraint(drake_evaluator(lambda v: rows(s, v + s.origin)), -band, band, v)
         return prog, v
 
     def evaluate(self, s: SolveData, x: np.ndarray, collision: bool = True) -> dict:

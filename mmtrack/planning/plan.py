@@ -174,7 +174,9 @@ class OfflinePlan:
         return self.object.summary() | footprint_summary(self.footprint) | {"replans": list(self.replans)}
 
     def samples(self, dt: float = 0.1) -> PlanSamples:
-        """x_od(t) and the bases' b_des(t), yaw_des(t) on a grid of `dt` s over the horizon."""
+        """x_od(t) and the bases' b_des(t), yaw_des(t) on a grid of `dt` s over the horizon. A unicycle plan's
+        yaw_des is its mid-step headings (each step's direction of motion, at the step's middle) interpolated:
+        its knots' headings may zig-zag about them (the unicycle row constrains only their mean)."""
         traj = self.object.object_trajectory
         n = int(np.floor((traj.end_time() - traj.start_time()) / dt + 1e-9))
         t = np.append(traj.start_time() + dt * np.arange(n + 1), traj.end_time())
@@ -182,8 +184,10 @@ class OfflinePlan:
         fp = self.footprint
         N = fp.b.shape[1]
         b = np.stack([np.stack([np.interp(t, fp.times, fp.b[:, i, j]) for j in range(2)], -1) for i in range(N)], 1)
-        yaw_u = np.unwrap(fp.yaw, axis=0)
-        yaw = np.stack([np.interp(t, fp.times, yaw_u[:, i]) for i in range(N)], 1)
+        yaw_u, times = np.unwrap(fp.yaw, axis=0), fp.times
+        if not fp.holonomic:
+            yaw_u, times = 0.5 * (yaw_u[1:] + yaw_u[:-1]), 0.5 * (times[1:] + times[:-1])
+        yaw = np.stack([np.interp(t, times, yaw_u[:, i]) for i in range(N)], 1)
         return PlanSamples(t, sample_trajectory(traj, t), b, yaw)
 
 

@@ -486,9 +486,9 @@ def simulate_closed_loop(scenario: Scenario, plan: PlanSamples, until: float | N
     """Build the closed loop (`build_closed_loop`) and run it (`ClosedLoop.run`) from the consistent
     initial configuration `q0` (default `team.initial_configuration(scenario)`) up to `until` s
     (default: the task horizon), the IK solved ahead in a second process (workers=1) or in this
-    one (workers=0).
+    one (workers=0). Differential bases start on the plan's first headings (`initial_configuration`).
     """
     T, n_steps = closed_loop_steps(scenario, until)
-    q0 = initial_configuration(scenario) if q0 is None else np.asarray(q0, float)
+    q0 = initial_configuration(scenario, plan.yaw[0]) if q0 is None else np.asarray(q0, float)
     with IKPipeline(scenario, plan, q0, n_steps, workers=workers) as pipeline:
         return build_closed_loop(scenario, pipeline, meshcat, log_period).run(T, progress=progress)

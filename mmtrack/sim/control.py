@@ -28,7 +28,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import MatrixGain, Multiplexer, PassThrough
+from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, PassThrough
 
 from mmtrack.config.scenario import ControllerParams
 from mmtrack.model.team import Team
@@ -65,6 +65,16 @@ def pd_gravity_torques(
     (velocities `v_indices`) in that order; K_p, K_v diagonals and q_des in the same order."""
     q, v = plant.GetPositions(context), plant.GetVelocities(context)
     return -kp * (q[q_indices] - q_des) - kv * v[v_indices] + gravity_torques(plant, context, v_indices)
+
+
+def drive_forces(b: np.ndarray, v_b: np.ndarray, yaw: np.ndarray, b_des: np.ndarray, kp: np.ndarray,
+                 kv: np.ndarray, limit: float = math.inf) -> np.ndarray:
+    """A differential base's drive: eq_passage:control's PD force on the base's x, y, f = -K_p (b - b_des) - K_v v_b,
+    projected on the heading h = (cos yaw, sin yaw) and clipped, F = clip(h . f, +-limit) h (N,) per base, world
+    frame. b, v_b, b_des (N, 2) m, m/s; yaw (N,) rad; kp, kv (2,) the x, y gains; limit N; returns (N, 2) N."""
+    f = -kp * (b - b_des) - kv * v_b
+    h = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
+    return np.clip(np.sum(f * h, axis=-1), -limit, limit)[:, None] * h
 
 
 class ControlLaw(Protocol):
@@ -124,10 +134,15 @@ class PdGravityController(Diagram):
     carries only g(q), and one output `desired_state_i` per robot gives [q_des_i; 0] in that
     model's actuator order; all of it runs in Drake's C++ systems (`InverseDynamics` in gravity
     compensation mode, `MatrixGain`s), since it is evaluated at every plant step. `explicit` and
-    the feed-forward run in Python (`_PdGravityLeaf`). `mmtrack.sim.station` wires either form.
+    the feed-forward run in Python (`_ActuationLeaf`). `mmtrack.sim.station` wires either form.
     With `object_weight_feedforward`, each hand also pushes up with 1/N of the object's
     weight (tau += J_i^T f_i), which removes the static sag the paper's law leaves.
     `torques` evaluates the whole law (for the judge's commanded torques).
+
+    Differential bases (`team.base.drive`): the base's x and y actuators have no PD gains in the plant; the law's
+    PD force on x, y is applied only along the heading (`drive_forces`, clipped to `team.base.drive_force_limit`
+    in `actuation`, unclipped in `torques`), computed here in Python at every plant step and added to the
+    actuation; the yaw keeps its PD.
 
     `measured`: the `state` input is a reading, not the truth (`mmtrack.sim.perturbations.MeasuredState`);
     g(q) and the explicit law use it as they are; the implicit form, whose PD terms the plant computes on
@@ -149,6 +164,10 @@ class PdGravityController(Diagram):
         self.kp, self.kv = gains(params, team.n)
         self.implicit = params.pd_implementation == "implicit"
         self._feedforward = params.object_weight_feedforward
+        base = team.scenario.team.base
+        self.differential = base.drive == "differential"
+        self._drive_limit = base.drive_force_limit
+        self._xy = 10 * np.arange(team.n)[:, None] + np.array([0, 1])  # (N, 2) base x, y in paper order
         plant, builder = team.plant, DiagramBuilder()
         q_des = builder.AddSystem(PassThrough(len(self._q_idx)))
         builder.ExportInput(q_des.get_input_port(), "q_des")
@@ -159,9 +178,18 @@ class PdGravityController(Diagram):
             to_actuators = builder.AddSystem(MatrixGain(select))
             builder.Connect(g.get_output_port_generalized_force(), to_actuators.get_input_port())
             builder.ExportInput(g.get_input_port_estimated_state(), "state")
-            builder.ExportOutput(to_actuators.get_output_port(), "actuation")
+            actuation = to_actuators.get_output_port()
+            if self.differential:
+                drive = builder.AddSystem(_ActuationLeaf(self.drive_actuation, plant, len(self._q_idx)))
+                builder.Connect(q_des.get_output_port(), drive.q_des_port)
+                builder.ConnectInput("state", drive.state_port)
+                total = builder.AddSystem(Adder(2, plant.num_actuators()))
+                builder.Connect(actuation, total.get_input_port(0))
+                builder.Connect(drive.actuation_port, total.get_input_port(1))
+                actuation = total.get_output_port()
+            builder.ExportOutput(actuation, "actuation")
         else:
-            leaf = builder.AddSystem(_PdGravityLeaf(self, plant))
+            leaf = builder.AddSystem(_ActuationLeaf(self.actuation, plant, len(self._q_idx)))
             builder.Connect(q_des.get_output_port(), leaf.q_des_port)
             builder.ExportInput(leaf.state_port, "state")
             builder.ExportOutput(leaf.actuation_port, "actuation")
@@ -198,27 +226,45 @@ class PdGravityController(Diagram):
             builder.Connect(source, desired.get_input_port())
             builder.ExportOutput(desired.get_output_port(), f"desired_state_{r.index}")
 
-    def torques(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
-        """tau (10 N,) of eq_passage:control at plant state x, paper order (the whole law)."""
+    def torques(self, x: np.ndarray, q_des: np.ndarray, drive_limit: float = math.inf) -> np.ndarray:
+        """tau (10 N,) of eq_passage:control at plant state x, paper order (the whole law; a differential
+        base's x, y: its drive along the heading, clipped to `drive_limit` N)."""
         self._plant.SetPositionsAndVelocities(self._context, x)
         tau = pd_gravity_torques(self._plant, self._context, q_des, self.kp, self.kv, self._q_idx, self._v_idx)
         if self._feedforward:
             tau += self._object_weight_torques()[self._v_idx]
+        if self.differential:
+            tau[self._xy] = self._drive(x, q_des, drive_limit) + gravity_torques(self._plant, self._context,
+                                                                                self._v_idx)[self._xy]
         return tau
+
+    def _drive(self, x: np.ndarray, q_des: np.ndarray, limit: float) -> np.ndarray:
+        """`drive_forces` of every base at plant state x and targets q_des (10 N,): (N, 2) N."""
+        q, v = x[self._q_idx], x[self._plant.num_positions() + self._v_idx]
+        return drive_forces(q[self._xy], v[self._xy], q[self._xy[:, 0] + 2], q_des[self._xy], self.kp[:2],
+                            self.kv[:2], limit)
+
+    def drive_actuation(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
+        """The differential bases' drive forces (`drive_forces`, clipped) by actuator index, 0 elsewhere."""
+        u = np.zeros(self._plant.num_actuators())
+        u[self._u_idx[self._xy]] = self._drive(x, q_des, self._drive_limit)
+        return u
 
     def actuation(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
         """The `actuation` output at plant state x and targets q_des (10 N,), by actuator index:
-        g(q) (and the feed-forward) in the implicit form, whose PD terms the plant adds; the whole
-        law in the explicit form."""
+        g(q) (and the feed-forward, and a differential base's drive) in the implicit form, whose PD terms
+        the plant adds; the whole law in the explicit form."""
         if self.implicit:
             self._plant.SetPositionsAndVelocities(self._context, x)
             tau = gravity_torques(self._plant, self._context, self._v_idx)
             if self._feedforward:
                 tau += self._object_weight_torques()[self._v_idx]
         else:
-            tau = self.torques(x, q_des)
+            tau = self.torques(x, q_des, self._drive_limit)
         u = np.zeros(self._plant.num_actuators())
         u[self._u_idx] = tau
+        if self.implicit and self.differential:
+            u += self.drive_actuation(x, q_des)
         return u
 
     def _object_weight_torques(self) -> np.ndarray:
@@ -234,16 +280,17 @@ class PdGravityController(Diagram):
         return tau
 
 
-class _PdGravityLeaf(LeafSystem):
-    """The Python form of `PdGravityController`'s actuation (`PdGravityController.actuation`)."""
+class _ActuationLeaf(LeafSystem):
+    """A Python part of `PdGravityController`'s actuation: `fn(state, q_des)`, by actuator index
+    (`PdGravityController.actuation`, or `drive_actuation` beside the implicit form)."""
 
-    def __init__(self, law: PdGravityController, plant: MultibodyPlant):
+    def __init__(self, fn, plant: MultibodyPlant, n_q: int):
         super().__init__()
-        self._law = law
+        self._fn = fn
         self.state_port = self.DeclareVectorInputPort("state", BasicVector(plant.num_multibody_states()))
-        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(len(law.kp)))
+        self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(n_q))
         self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(plant.num_actuators()),
                                                            self._calc)
 
     def _calc(self, context, output) -> None:
-        output.SetFromVector(self._law.actuation(self.state_port.Eval(context), self.q_des_port.Eval(context)))
+        output.SetFromVector(self._fn(self.state_port.Eval(context), self.q_des_port.Eval(context)))

@@ -16,8 +16,9 @@ its named ports:
     output actuation        the actuation the plant applied (PD terms included), by actuator index
 
 The scenario's `perturbations` (`mmtrack.sim.perturbations`, all off by default) are built here too:
-input disturbances and the object's wrench into the plant's applied-force inputs, the measured state
-between the plant and the controller, and the model error (`Station.apply_model_error`, in a context).
+input disturbances and the object's wrench into the plant's applied-force inputs (the disturbances summed
+with a differential team's tyres, `mmtrack.sim.tyres`), the measured state between the plant and the
+controller, and the model error (`Station.apply_model_error`, in a context).
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.primitives import Adder
 from pydrake.visualization import ApplyVisualizationConfig
 
 from mmtrack.config.scenario import Scenario
@@ -32,6 +34,7 @@ from mmtrack.model.panda import Collision, Visual
 from mmtrack.model.team import Team, add_team
 from mmtrack.sim.control import PdGravityController, gains
 from mmtrack.sim.perturbations import InputDisturbance, MeasuredState, ObjectWrench, Perturbations
+from mmtrack.sim.tyres import TyreForces
 
 
 class Station(Diagram):
@@ -56,7 +59,13 @@ class Station(Diagram):
         self.controller = builder.AddSystem(PdGravityController(self.team, scenario.controller,
                                                                 measured=self.perturbations.measuring))
         plant, controller = self.plant, self.controller
-        builder.Connect(self._add_perturbations(builder), controller.state_port)
+        forces = []  # sources of the plant's applied generalised forces, summed
+        if scenario.team.base.drive == "differential":
+            tyres = builder.AddSystem(TyreForces(self.team))
+            builder.Connect(plant.get_state_output_port(), tyres.state_port)
+            forces.append(tyres.generalized_force_port)
+        builder.Connect(self._add_perturbations(builder, forces), controller.state_port)
+        _apply_generalized_forces(builder, plant, forces)
         builder.Connect(controller.actuation_port, plant.get_actuation_input_port())
         for r, port in zip(self.team.robots, controller.desired_state_ports):
             builder.Connect(port, plant.get_desired_state_input_port(r.model))
@@ -74,14 +83,14 @@ class Station(Diagram):
         builder.BuildInto(self)
         self.set_name("station")
 
-    def _add_perturbations(self, builder: DiagramBuilder) -> OutputPort:
-        """The physical perturbations that are on (`mmtrack.sim.perturbations`): w(t) into the plant's
-        applied generalised forces, the object's wrench into its applied spatial forces, the reading
+    def _add_perturbations(self, builder: DiagramBuilder, forces: list[OutputPort]) -> OutputPort:
+        """The physical perturbations that are on (`mmtrack.sim.perturbations`): w(t) appended to `forces` (the
+        plant's applied generalised forces), the object's wrench into its applied spatial forces, the reading
         between the plant's state and the controller. Returns the state the controller reads."""
         plant, p = self.plant, self.perturbations
         if p.disturbance is not None:
             w = builder.AddSystem(InputDisturbance(p))
-            builder.Connect(w.generalized_force_port, plant.get_applied_generalized_force_input_port())
+            forces.append(w.generalized_force_port)
         if p.wrench_on:
             wrench = builder.AddSystem(ObjectWrench(p))
             builder.Connect(wrench.spatial_forces_port, plant.get_applied_spatial_force_input_port())
@@ -99,6 +108,18 @@ class Station(Diagram):
         applies it to the context it simulates."""
         if self.perturbations.model_error:
             self.perturbations.apply_model_error(self.plant.GetMyMutableContextFromRoot(context))
+
+
+def _apply_generalized_forces(builder: DiagramBuilder, plant, forces: list[OutputPort]) -> None:
+    """The sum of `forces` (each (nv,)) into the plant's applied generalised force input (left alone: none)."""
+    port = plant.get_applied_generalized_force_input_port()
+    if len(forces) == 1:
+        builder.Connect(forces[0], port)
+    elif forces:
+        total = builder.AddSystem(Adder(len(forces), plant.num_velocities()))
+        for i, f in enumerate(forces):
+            builder.Connect(f, total.get_input_port(i))
+        builder.Connect(total.get_output_port(), port)
 
 
 def make_station(scenario: Scenario, q0: np.ndarray, *, meshcat: Meshcat | None = None,
