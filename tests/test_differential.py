@@ -1,6 +1,7 @@
 """Differential-drive bases (`team.base.drive: differential`): the drive along the heading, the tyres' lateral
 damping, the scenario's unicycle footprint, the IK's lateral band and a closed loop judged on its lateral slip."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +19,7 @@ from mmtrack.sim.control import drive_forces
 from mmtrack.sim.station import make_station
 from mmtrack.sim.tyres import TyreForces, lateral_unit, tyre_forces
 
-from .conftest import DATA
-
+DATA = Path(__file__).resolve().parent.parent / "data"
 STEP = 0.05  # m: the lateral step of a base's reference
 
 

@@ -30,11 +30,13 @@ def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None
     plant = team.plant
     X_WO = X_WO_start(scenario)
     q = plant.GetDefaultPositions().copy()
+    ready = np.tile(Q_READY, (team.n, 1))  # each arm's posture target, the ready posture
     if headings is not None and scenario.team.base.drive == "differential":
-        yaw, joint1 = (np.array([r.q_indices[j] for r in team.robots]) for j in (2, 3))
+        yaw = np.array([r.q_indices[2] for r in team.robots])
         turn = (np.asarray(headings, float) - q[yaw] + np.pi / 2) % np.pi - np.pi / 2
         q[yaw] += turn
-        q[joint1] -= turn  # the arm's first guess points where it did
+        ready[:, 0] -= turn  # joint 1 turned back: the arm points where it did
+        q[np.concatenate([r.q_indices[3:] for r in team.robots])] = ready.ravel()
     ik = InverseKinematics(plant, with_joint_limits=True)
     prog, qv = ik.prog(), ik.q()
     fixed = np.setdiff1d(np.arange(plant.num_positions()), np.concatenate([r.q_indices[3:] for r in team.robots]))
@@ -44,7 +46,7 @@ def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None
         ik.AddPositionConstraint(r.E, [0, 0, 0], plant.world_frame(), X_WG.translation(), X_WG.translation())
         ik.AddOrientationConstraint(r.E, RotationMatrix(), plant.world_frame(), X_WG.rotation(), 0.0)
         arm = r.q_indices[3:]
-        prog.AddQuadraticErrorCost(np.eye(7) * 1e-2, Q_READY, qv[arm])
+        prog.AddQuadraticErrorCost(np.eye(7) * 1e-2, ready[r.index], qv[arm])
     prog.SetInitialGuess(qv, q)
     result = Solve(prog)
     q_sol = result.GetSolution(qv)
