@@ -308,10 +308,11 @@ class IKParams:
     object_error_tolerance: float = Field(default=0.1, gt=0)
     max_joint_step: float = Field(default=1.0, gt=0)  # rad or m per update: larger is a jump
     # Differential bases (team.base.drive): each base's displacement between consecutive IK targets stays
-    # along its heading, |n . (b - b_prev)| <= lateral_band (m per update, n the lateral unit vector of the
-    # previous target's yaw), and its yaw within yaw_band_deg of the plan's heading (either way along it: the
-    # base drives backwards too).
+    # along its heading, |n . (b - b_prev)| <= lateral_band (m per update, n the lateral unit vector at the
+    # mid-step heading of the previous target's yaw and this one's; mmtrack.online.ik_problem).
     lateral_band: float = Field(default=0.002, gt=0)
+    # Differential bases: each yaw within this of the plan's heading, either way along it (the base drives
+    # backwards too); wide enough that the IK steers a base back towards its plan.
     yaw_band_deg: float = Field(default=20.0, gt=0)
     # The wall-clock wait for an answer of the IK worker process once it is ready (mmtrack.sim.closed_loop
     # .IKPipeline): past it, the worker counts as hung and is replaced.
