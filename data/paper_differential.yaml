@@ -76,7 +76,9 @@ task:
 maps2: {max_iterations: 4000, robustness_margin: 0.05, descent_margin: 0.3}   # descend 0.3 m inside each predicate: slack for tracking errors
 smoothing: {dt: 0.1, sigma: 10.0}
 footprint: {n_steps: 250}
-ik: {rate_hz: 10, max_iterations: 10, lateral_band: 0.002, yaw_band_deg: 20}   # m per update, deg
+# lateral_band m per update, yaw_band_deg deg; collision_d_safe 0.1 m (default 0.05): a base that slips
+# sideways (up to team.base.lateral_slip_bound) cannot sidestep back, so the IK keeps it farther from obstacles.
+ik: {rate_hz: 10, max_iterations: 10, lateral_band: 0.002, yaw_band_deg: 20, collision_d_safe: 0.1}
 controller: {}
 # The Drake simulation in Drake's own config types (field names as in Drake's MultibodyPlantConfig,
 # SimulatorConfig and VisualizationConfig; defaults in mmtrack/config/scenario.py).

@@ -128,9 +128,12 @@ def test_the_ik_keeps_differential_bases_on_their_headings(differential):
 
 
 @pytest.mark.slow
-def test_a_closed_loop_on_quick_with_differential_bases_succeeds_within_its_slip(differential, tmp_path):
+def test_a_closed_loop_on_quick_with_differential_bases_succeeds_within_its_slip(data, tmp_path):
+    """The IK keeps the bases 10 cm from the obstacles (collision_d_safe, 5 cm by default), as
+    data/paper_differential.yaml does: a base that slips sideways (up to lateral_slip_bound) cannot sidestep back."""
     from mmtrack.app.run import run_job
 
+    differential = scenario_with(data, {"team.base.drive": "differential", "ik.collision_d_safe": 0.1})
     outcome = run_job(differential, tmp_path / "run", use_meshcat=False, show_progress=False)
     summary = outcome.summary.as_dict()
     assert summary["success"], summary["failure_reasons"]
