@@ -103,7 +103,8 @@ def unicycle_warm_start(scenario: Scenario, p_WO: PiecewisePolynomial, pr: Probl
     with the headings of its paths (`unicycle.path_headings`), which SNOPT finishes in a fraction of the
     time it takes from the carried formation (quick.yaml: 0.6 s against 1.6 s; benchmarks/footprint_scaling.py);
     the carried formation with the object's headings where the holonomic problem has no plan."""
-    holo = replace(scenario, footprint=replace(scenario.footprint, holonomic=True))
+    team = replace(scenario.team, base=replace(scenario.team.base, drive="holonomic"))
+    holo = replace(scenario, team=team, footprint=replace(scenario.footprint, holonomic=True))
     pr_h = build_problem(holo, p_WO, pr.K)
     b = carried_formation(pr_h)
     if pr_h.params.formulation == "reach":
