@@ -99,7 +99,7 @@ BAD = [
     ("unknown key", _edit(["team", "n_robotz"], 3), "team.n_robotz", "unknown key"),
     ("wrong type", _edit(["object", "mass"], "heavy"), "object.mass", "number"),
     ("N too small", _edit(["team", "n_robots"], 1), "team.n_robots", "greater than or equal to 2"),
-    ("N too large", _edit(["team", "n_robots"], 5), "team.n_robots", "less than or equal to 4"),
+    ("N too large", _edit(["team", "n_robots"], 7), "team.n_robots", "less than or equal to 6"),
     ("zero mass", _edit(["object", "mass"], 0), "object.mass", "greater than 0"),
     ("negative size", _edit(["object", "size"], [0.5, -0.5, 0.1]), "object.size", "positive"),
     ("negative height", _edit(["obstacles", 0, "height"], -1.0), "obstacles[0].height", "greater than 0"),
