@@ -35,9 +35,9 @@ import numpy as np
 from mmtrack.config.scenario import FootprintParams, Scenario, ScenarioError, scenario_from_dict
 from mmtrack.core.atomic import atomic_file
 from mmtrack.core.shapes import PolygonShape, SuperEllipse
+from mmtrack.planning.passages import PASSAGE_SHAPES, piece_vertices
 
 TASK_KINDS = ("sequence", "eventually", "until", "either", "patrol", "mixed")
-PASSAGE_SHAPES = ("square", "triangle", "trapezoid", "pentagon", "hexagon")
 MAX_PASSAGES = 6
 MAX_OBJECT_SPEED = 0.35  # m/s, task.max_object_speed (the paper's)
 OBSTACLE_HEIGHT = 1.2  # m, the paper's
@@ -200,30 +200,6 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
 # ------------------------------------------------------------------ barriers
 
 
-def _piece(shape: str, form: float, xc: float, depth: float, y_near: float, y_far: float) -> list[list[float]]:
-    """Vertices of the barrier piece bordering the gap: full depth at `y_far`, its `shape` facing
-    the gap, whose nearest point(s) lie on y = y_near (the narrowest width). `form` in [0, 1]
-    sets the shape's free proportion (trapezoid inset, pentagon shoulder, hexagon chamfer)."""
-    d = math.copysign(1.0, y_far - y_near)
-    half, length = 0.5 * depth, abs(y_far - y_near)
-    far = [(xc - half, y_far), (xc + half, y_far)]
-    if shape == "square":
-        near = [(xc + half, y_near), (xc - half, y_near)]
-    elif shape == "triangle":
-        near = [(xc, y_near)]
-    elif shape == "trapezoid":
-        inset = (0.25 + 0.15 * form) * depth
-        near = [(xc + half - inset, y_near), (xc - half + inset, y_near)]
-    elif shape == "pentagon":
-        shoulder = (0.4 + 0.3 * form) * length
-        near = [(xc + half, y_near + d * shoulder), (xc, y_near), (xc - half, y_near + d * shoulder)]
-    else:  # hexagon: a box with chamfered corners on the gap side
-        chamfer = (0.25 + 0.15 * form) * min(depth, length)
-        near = [(xc + half, y_near + d * chamfer), (xc + half - chamfer, y_near),
-                (xc - half + chamfer, y_near), (xc - half, y_near + d * chamfer)]
-    return [[_num(x), _num(y)] for x, y in far + near]
-
-
 def _rect(x0: float, x1: float, y0: float, y1: float) -> list[list[float]]:
     return [[_num(x0), _num(y0)], [_num(x1), _num(y0)], [_num(x1), _num(y1)], [_num(x0), _num(y1)]]
 
@@ -282,7 +258,7 @@ def _barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: f
             if sign * (sign * y_max - y_far) < 0.6:  # no room for a wall piece: reach the edge
                 y_far = sign * y_max
             out.append({"name": f"b{k}_{shape}_{side}", "height": OBSTACLE_HEIGHT,
-                        "polygon": _piece(shape, form, xc, x1 - x0, y_near, y_far)})
+                        "polygon": piece_vertices(shape, form, xc, x1 - x0, y_near, y_far)})
             rest = sign * y_max - y_far
             n_walls = math.ceil(abs(rest) / WALL_PIECE - 1e-9)
             edges = [y_far + rest * i / max(n_walls, 1) for i in range(n_walls + 1)]
