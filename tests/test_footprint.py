@@ -464,7 +464,7 @@ def test_hopeless_replanning_exhausts_its_budget_naming_obstacles_and_times():
     assert err.obstacles and set(err.obstacles) <= {"block_north", "block_south"} and err.field == "obstacles"
     assert 5.0 <= err.times[0] <= err.times[1] <= 25.0
     assert str(err).endswith("(after 2 re-plans of the object)") and "\n" not in str(err)
-    assert "the passage between 'block_north' and 'block_south' (1.20 m wide)" in str(err)
+    assert "the passage between 'block_north' and 'block_south' (1.20 m wide; the team needs at least " in str(err)
     assert "tried formulations reach on 1 object plan(s), re-plans: G[" in str(err)
     assert [r["seed"] for r in err.replans] == [0, 1]
     assert all(r["object_plan"].startswith("failed: MAPS^2") for r in err.replans)

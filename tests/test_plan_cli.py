@@ -100,9 +100,14 @@ def narrow_wall_gap(tmp_path: Path, budget_s: float | None) -> Path:
 
 
 def check_gave_up(err: str) -> None:
-    """The one-line error of an unplannable world: the passage, its width, the time, what was tried."""
-    passage = "the bases did not pass the passage between 'wall_north' and 'wall_south' (1.30 m wide) at t = "
+    """The one-line error of an unplannable world: the passage, its width, the width the team needs there
+    (the static bound, `mmtrack.planning.passages.narrowest_static`), the time, what was tried."""
+    passage = "the bases did not pass the passage between 'wall_north' and 'wall_south' (1.30 m wide; the team "
     assert passage in err
+    needed = float(re.search(r"needs at least ([\d.]+) m there to hold its object \(static bound\)\) at t = ",
+                             err).group(1))
+    assert 1.0 <= needed <= 1.6  # four bases, staggered: more than one base (0.7 m), less than two abreast + margins
+    passage = "to hold its object (static bound)) at t = "
     t1, t2 = map(float, re.match(r"([\d.]+)-([\d.]+) s; ", err.split(passage)[1]).groups())
     assert 5.0 < t1 < t2 < 25.0  # the object within a formation radius of the gap (x = 0), not the whole run
     assert "tried formulations reach, paper on " in err and err.count("\n") == 1

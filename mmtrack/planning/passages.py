@@ -44,11 +44,11 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
 from pydrake.multibody.tree import PrismaticJoint, SpatialInertia, UnitInertia
-from pydrake.solvers import SnoptSolver
+from pydrake.solvers import SnoptSolver, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 from scipy.spatial import ConvexHull
 
-from mmtrack.config.scenario import Scenario
+from mmtrack.config.scenario import Obstacle, Scenario
 from mmtrack.core.geometry import closest_points, counter_clockwise
 from mmtrack.core.shapes.polygon import prism_mesh
 from mmtrack.model import formation
@@ -130,11 +130,12 @@ class Passage:
         return Passage(counter_clockwise(lower), counter_clockwise(upper), height, math.atan2(e_x[1], e_x[0]), name)
 
     def stations(self) -> np.ndarray:
-        """x (m, frame P) of the narrowest section's ends and middle: where the pieces touch y = 0."""
+        """x (m, frame P) of the narrowest section's middle and ends (where the pieces touch y = 0): the
+        middle first, where a slot binds most teams."""
         xs = np.r_[self.lower[self.lower[:, 1] > -_SECTION_TOLERANCE, 0],
                    self.upper[self.upper[:, 1] < _SECTION_TOLERANCE, 0]]
         lo, hi = float(xs.min()), float(xs.max())
-        return np.array([lo]) if hi - lo < 0.01 else np.array([lo, 0.5 * (lo + hi), hi])
+        return np.array([lo]) if hi - lo < 0.01 else np.array([0.5 * (lo + hi), lo, hi])
 
 
 @dataclass(frozen=True)
@@ -148,6 +149,8 @@ class StaticBound:
     offset: float = 0.0  # m, y in P of the object's centre above the lower piece at that width
     solves: int = 0  # SNOPT solves
     seconds: float = 0.0  # wall time
+    complete: bool = True  # every station done (False: `time_limit_s` ran out)
+    stations: int = 0  # stations done
 
 
 def grown(footprint: np.ndarray, growth: float) -> np.ndarray:
@@ -219,13 +222,15 @@ class _BoundPlant:
         return joints
 
     def _filter(self, sg, models, obj) -> None:
-        """No distance within a robot, between a hand and the object, or between the pieces."""
+        """No distance within a robot, between a hand and the object or another hand (the grasp fixes
+        them all to the object: no configuration changes those distances), or between the pieces."""
         plant = self.plant
         decl = CollisionFilterDeclaration()
         for m in models:
             decl.ExcludeWithin(plant.CollectRegisteredGeometries([plant.get_body(b) for b in plant.GetBodyIndices(m)]))
-            hand = plant.CollectRegisteredGeometries([plant.GetBodyByName(n, m) for n in HAND_GROUP])
-            decl.ExcludeBetween(hand, GeometrySet(obj))
+        hands = plant.CollectRegisteredGeometries([plant.GetBodyByName(n, m) for m in models for n in HAND_GROUP])
+        decl.ExcludeWithin(hands)
+        decl.ExcludeBetween(hands, GeometrySet(obj))
         decl.ExcludeWithin(plant.CollectRegisteredGeometries(list(self.piece_bodies)))
         sg.collision_filter_manager().Apply(decl)
 
@@ -233,52 +238,119 @@ class _BoundPlant:
 W_MAX = 6.0  # m, the widest gap considered
 STEP = 0.1  # m, the continuation's step down in width before the bisection
 GUESS_ROOM = 0.2  # m, each side, between a guess's widest base and the walls
+MAJOR_ITERATIONS = 200  # SNOPT's limit: a solve still infeasible after it counts as failed
+NEEDED_TOLERANCE = 0.02  # m, the bound in the planner's errors (`width_needed`)
+NEEDED_TIME_S = 20.0  # s, its time limit: the planner's error comes within 2 minutes with the default budget
 _CACHE: dict[tuple, StaticBound] = {}
+_SNOPT = SolverOptions()
+_SNOPT.SetOption(SnoptSolver.id(), "Major iterations limit", MAJOR_ITERATIONS)
+_SNOPT.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 0.1 * FEASIBILITY_TOLERANCE)
 
 
 def narrowest_static(scenario: Scenario, passage: Passage | str, *, margin: float | None = None,
-                     tolerance: float = 0.01) -> StaticBound:
+                     tolerance: float = 0.01, time_limit_s: float | None = None) -> StaticBound:
     """The narrowest width (m) of `passage` (a `Passage`, or a `PASSAGE_SHAPES` name for
     `Passage.canonical`) through which the team of `scenario` can hold its object in a static
     configuration (see the module's docstring: conditions, assumptions, method), to `tolerance` (m).
     `margin` (m): every collision geometry's clearance, default `scenario.footprint.obstacle_margin`.
-    Computed once per team, object, passage and margin in a process (cached)."""
+    `time_limit_s`: past it (checked between solves) the bound of the stations done so far
+    (`StaticBound.complete` False; its width inf if none is). Computed once per team, object, passage,
+    margin and tolerance in a process (cached, complete results only). Raises RuntimeError where the
+    team has no static configuration even `W_MAX` wide."""
     p = Passage.canonical(passage) if isinstance(passage, str) else passage
     m = scenario.footprint.obstacle_margin if margin is None else float(margin)
     key = (repr(scenario.team), repr(scenario.object), repr(scenario.footprint), p.lower.tobytes(),
            p.upper.tobytes(), p.height, p.yaw_WP, m, tolerance)
-    if key not in _CACHE:
-        clearance = min(m, CLEARANCE)
-        _CACHE[key] = _narrowest(_BoundPlant(scenario, p, m - clearance), clearance, tolerance)
-    return _CACHE[key]
+    if key in _CACHE:
+        return _CACHE[key]
+    clearance = min(m, CLEARANCE)
+    bound = _narrowest(_Solves(_BoundPlant(scenario, p, m - clearance), clearance, time_limit_s), tolerance)
+    if bound.complete:
+        _CACHE[key] = bound
+    return bound
 
 
-def _narrowest(bp: _BoundPlant, clearance: float, tolerance: float) -> StaticBound:
-    """The bound over `bp.passage`'s stations: the first station's narrowest width, then each other
-    station only where it needs more (feasibility at the bound so far suffices)."""
-    started, solves = time.perf_counter(), [0]
-    best: tuple | None = None
-    for station in bp.passage.stations():
-        floor = best[0] if best else 0.0
-        found = _narrowest_at(bp, float(station), clearance, tolerance, floor, solves)
-        if best is None or found[0] > best[0]:
-            best = (*found, float(station))
+def width_needed(scenario: Scenario, a: Obstacle, b: Obstacle) -> str:
+    """The width the team of `scenario` needs between obstacles `a` and `b`, in words (`narrowest_static`
+    of `Passage.between` their footprints, as high as the lower one, to `NEEDED_TOLERANCE` within
+    `NEEDED_TIME_S`; cached)."""
+    passage = Passage.between(a.footprint, b.footprint, min(a.height, b.height), f"{a.name}-{b.name}")
+    try:
+        bound = narrowest_static(scenario, passage, tolerance=NEEDED_TOLERANCE, time_limit_s=NEEDED_TIME_S)
+    except RuntimeError as e:
+        return str(e)
+    if not math.isfinite(bound.width):
+        return f"the static bound of the width the team needs there took longer than {NEEDED_TIME_S:g} s"
+    part = "" if bound.complete else f", {bound.stations} of the narrowest section's positions in {NEEDED_TIME_S:g} s"
+    return f"the team needs at least {bound.width:.2f} m there to hold its object (static bound{part})"
+
+
+class _OutOfTime(Exception):
+    pass
+
+
+class _Solves:
+    """The feasibility program of `bp` with `clearance`, counted and timed: raises _OutOfTime past the limit."""
+
+    def __init__(self, bp: _BoundPlant, clearance: float, time_limit_s: float | None):
+        self.bp, self.clearance, self.count = bp, clearance, 0
+        self.started = time.perf_counter()
+        self.deadline = math.inf if time_limit_s is None else self.started + time_limit_s
+
+    def __call__(self, station: float, width: float, q: np.ndarray) -> tuple[bool, np.ndarray]:
+        if time.perf_counter() > self.deadline:
+            raise _OutOfTime
+        self.count += 1
+        return _solve(self.bp, station, width, self.clearance, q)
+
+
+def _narrowest(solve: _Solves, tolerance: float) -> StaticBound:
+    """The bound over the passage's stations: the first station's narrowest width; each next station only
+    where it needs more: the last binding configuration carried there at the bound so far (the walls
+    moved along the passage in `STEP`s), else from the guesses (`_narrowest_at`) above the bound."""
+    best: tuple = (math.inf, math.inf, None, math.nan)
+    stations = [float(x) for x in solve.bp.passage.stations()]
+    done = 0
+    try:
+        for station in stations:
+            if done and _carry(solve, best[2], best[3], station, best[0]) is not None:
+                done += 1
+                continue
+            found = _narrowest_at(solve, station, tolerance, best[0] if done else 0.0)
+            if not done or found[0] > best[0]:
+                best = (*found, station)
+            done += 1
+    except _OutOfTime:
+        pass
     width, infeasible, q, station = best
-    return StaticBound(width, infeasible, station, q, float(-q[bp.joints[1]]), solves[0],
-                       time.perf_counter() - started)
+    offset = math.nan if q is None else float(-q[solve.bp.joints[1]])
+    return StaticBound(width, infeasible, station, q, offset, solve.count, time.perf_counter() - solve.started,
+                       done == len(stations), done)
 
 
-def _narrowest_at(bp: _BoundPlant, station: float, clearance: float, tolerance: float, floor: float,
-                  solves: list[int]) -> tuple[float, float, np.ndarray]:
+def _carry(solve: _Solves, q: np.ndarray, start: float, station: float, width: float) -> np.ndarray | None:
+    """Configuration `q` at `start` carried to `station` at `width` in steps of at most `STEP` (m), each
+    solve warm-started from the last; None where one fails."""
+    n = max(1, math.ceil(abs(station - start) / STEP))
+    for x in np.linspace(start, station, n + 1)[1:]:
+        ok, q = solve(float(x), width, q)
+        if not ok:
+            return None
+    return q
+
+
+def _narrowest_at(solve: _Solves, station: float, tolerance: float,
+                  floor: float) -> tuple[float, float, np.ndarray]:
     """(narrowest feasible width, widest infeasible width, its configuration) at one station, from every
-    guess: continuation down in `STEP`s to `floor` (feasible there: done), then bisection."""
+    guess: continuation down in `STEP`s to `floor` (feasible there: done), then bisection (`_OutOfTime`
+    passes through)."""
+    bp = solve.bp
     best = (math.inf, math.inf, None)
-    for guess in _guesses(bp, station, clearance + bp.growth):
+    for guess in _guesses(bp, station, solve.clearance + bp.growth):
         w_ok, w_fail, q = math.inf, 0.0, guess
-        w = float(guess[bp.joints[2]])
+        w = max(float(guess[bp.joints[2]]), floor)
         while w >= floor:
-            solves[0] += 1
-            ok, q_w = _solve(bp, station, w, clearance, q)
+            ok, q_w = solve(station, w, q)
             if not ok:
                 w_fail = w
                 break
@@ -286,12 +358,11 @@ def _narrowest_at(bp: _BoundPlant, station: float, clearance: float, tolerance: 
             if w == floor:
                 return w_ok, w_fail, q
             w = max(w - STEP, floor)
-        if not math.isfinite(w_ok):
-            continue
+        if not math.isfinite(w_ok) or w_fail >= best[0]:
+            continue  # no start from here, or no better than the best guess's
         while w_ok - w_fail > tolerance:
             mid = 0.5 * (w_ok + w_fail)
-            solves[0] += 1
-            ok, q_w = _solve(bp, station, mid, clearance, q)
+            ok, q_w = solve(station, mid, q)
             w_ok, w_fail, q = (mid, w_fail, q_w) if ok else (w_ok, mid, q)
         if w_ok < best[0]:
             best = (w_ok, w_fail, q)
@@ -319,10 +390,8 @@ def _solve(bp: _BoundPlant, station: float, width: float, clearance: float,
         ik.AddPositionConstraint(E, [0, 0, 0], plant.world_frame(), p, p)
         ik.AddOrientationConstraint(E, RotationMatrix(), plant.world_frame(), X_PG.rotation(), ORIENTATION_TOLERANCE)
     ik.AddMinimumDistanceLowerBoundConstraint(clearance, INFLUENCE)
-    for rq in bp.robot_q:
-        prog.AddQuadraticErrorCost(1e-4 * np.eye(7), Q_READY, q[rq[3:]])
     prog.SetInitialGuess(q, np.clip(guess, lo, hi))
-    result = SnoptSolver().Solve(prog)
+    result = SnoptSolver().Solve(prog, None, _SNOPT)
     # SNOPT often ends on "cannot be improved" (info 41) at a point that meets every constraint.
     return not result.GetInfeasibleConstraintNames(prog, FEASIBILITY_TOLERANCE), result.GetSolution(q)
 

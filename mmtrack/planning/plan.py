@@ -46,6 +46,7 @@ from mmtrack.planning.footprint import (
 )
 from mmtrack.planning.footprint.checks import time_span
 from mmtrack.planning.maps2 import Maps2Error, Maps2Result, plan_maps2
+from mmtrack.planning.passages import width_needed
 from mmtrack.planning.references import PlanSamples
 from mmtrack.planning.smoothing import (
     Smoothed,
@@ -303,7 +304,8 @@ def passage_at(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> 
     s = np.clip((xy - qa) @ (qb - qa) / max(float((qb - qa) @ (qb - qa)), 1e-12), 0.0, 1.0)
     near = t[np.linalg.norm(xy - (qa + s[:, None] * (qb - qa)), axis=1) <= scenario.team.formation_radius]
     when = time_span(near if near.size else np.array([t1, t2]))
-    return f"the passage between {name!r} and {other.name!r} ({np.linalg.norm(qb - qa):.2f} m wide) at {when}"
+    return (f"the passage between {name!r} and {other.name!r} ({np.linalg.norm(qb - qa):.2f} m wide; "
+            f"{width_needed(scenario, obstacle, other)}) at {when}")
 
 
 def _tried(scenario: Scenario, replans: list[dict]) -> str:
