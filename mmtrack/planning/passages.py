@@ -145,12 +145,20 @@ class StaticBound:
     width: float  # m, narrowest width with a static configuration found (the bound)
     infeasible: float  # m, the widest width tried without one (the bisection's lower end)
     station: float  # m, x in P of the object's centre where the bound binds
-    q: np.ndarray = field(repr=False)  # the binding configuration: per robot [b_x, b_y, yaw, theta_1..7], P frame
-    offset: float = 0.0  # m, y in P of the object's centre above the lower piece at that width
+    # The binding configuration (10 N,): robot-major [b_x, b_y, yaw, theta_1..7], in P moved to the object's centre
+    q: np.ndarray | None = field(repr=False)
+    offset: float = 0.0  # m, the object's centre above the lower piece at that width
+    passage: Passage | None = field(default=None, repr=False)
     solves: int = 0  # SNOPT solves
     seconds: float = 0.0  # wall time
     complete: bool = True  # every station done (False: `time_limit_s` ran out)
     stations: int = 0  # stations done
+
+
+    def walls(self) -> tuple[np.ndarray, np.ndarray]:
+        """The lower and upper pieces' footprints (M, 2) at the bound, in the frame of `q` (m)."""
+        shift = np.array([-self.station, -self.offset])
+        return self.passage.lower + shift, self.passage.upper + shift + [0.0, self.width]
 
 
 def grown(footprint: np.ndarray, growth: float) -> np.ndarray:
@@ -200,6 +208,13 @@ class _BoundPlant:
             self.lo[q[3:]] += JOINT_MARGIN
             self.hi[q[3:]] -= JOINT_MARGIN
 
+    def arms_ready(self, q: np.ndarray) -> np.ndarray:
+        """q (plant) with every arm at Q_READY."""
+        q = q.copy()
+        for rq in self.robot_q:
+            q[rq[3:]] = Q_READY
+        return q
+
     def _robot_joints(self, model) -> list:
         names = ("base_x", "base_y", "base_yaw") + tuple(f"panda_joint{k}" for k in range(1, 8))
         return [self.plant.GetJointByName(n, model) for n in names]
@@ -238,9 +253,11 @@ class _BoundPlant:
 W_MAX = 6.0  # m, the widest gap considered
 STEP = 0.1  # m, the continuation's step down in width before the bisection
 GUESS_ROOM = 0.2  # m, each side, between a guess's widest base and the walls
+BASE_GAP = 0.1  # m, between bases side by side in a guess (footprint.min_base_distance's default less a base)
+FILE_REACH = 0.595  # m, a base's centre fore or aft of its grasp point in the single-file guess
 MAJOR_ITERATIONS = 200  # SNOPT's limit: a solve still infeasible after it counts as failed
-NEEDED_TOLERANCE = 0.02  # m, the bound in the planner's errors (`width_needed`)
-NEEDED_TIME_S = 20.0  # s, its time limit: the planner's error comes within 2 minutes with the default budget
+NEEDED_TOLERANCE = 0.05  # m, the bound in the planner's errors (`width_needed`)
+NEEDED_TIME_S = 25.0  # s, its time limit: the planner's error comes within 2 minutes with the default budget
 _CACHE: dict[tuple, StaticBound] = {}
 _SNOPT = SolverOptions()
 _SNOPT.SetOption(SnoptSolver.id(), "Major iterations limit", MAJOR_ITERATIONS)
@@ -259,8 +276,8 @@ def narrowest_static(scenario: Scenario, passage: Passage | str, *, margin: floa
     team has no static configuration even `W_MAX` wide."""
     p = Passage.canonical(passage) if isinstance(passage, str) else passage
     m = scenario.footprint.obstacle_margin if margin is None else float(margin)
-    key = (repr(scenario.team), repr(scenario.object), repr(scenario.footprint), p.lower.tobytes(),
-           p.upper.tobytes(), p.height, p.yaw_WP, m, tolerance)
+    key = (repr(scenario.team), repr(scenario.object), p.lower.tobytes(), p.upper.tobytes(), p.height, p.yaw_WP,
+           m, tolerance)
     if key in _CACHE:
         return _CACHE[key]
     clearance = min(m, CLEARANCE)
@@ -298,10 +315,15 @@ class _Solves:
         self.deadline = math.inf if time_limit_s is None else self.started + time_limit_s
 
     def __call__(self, station: float, width: float, q: np.ndarray) -> tuple[bool, np.ndarray]:
-        if time.perf_counter() > self.deadline:
-            raise _OutOfTime
-        self.count += 1
-        return _solve(self.bp, station, width, self.clearance, q)
+        """The program from q, and where that fails, from q with the arms at Q_READY (a second start)."""
+        for start in (q, self.bp.arms_ready(q)):
+            if time.perf_counter() > self.deadline:
+                raise _OutOfTime
+            self.count += 1
+            ok, q_w = _solve(self.bp, station, width, self.clearance, start)
+            if ok:
+                return ok, q_w
+        return False, q
 
 
 def _narrowest(solve: _Solves, tolerance: float) -> StaticBound:
@@ -323,9 +345,10 @@ def _narrowest(solve: _Solves, tolerance: float) -> StaticBound:
     except _OutOfTime:
         pass
     width, infeasible, q, station = best
-    offset = math.nan if q is None else float(-q[solve.bp.joints[1]])
-    return StaticBound(width, infeasible, station, q, offset, solve.count, time.perf_counter() - solve.started,
-                       done == len(stations), done)
+    bp = solve.bp
+    offset, q_team = (math.nan, None) if q is None else (float(-q[bp.joints[1]]), q[np.concatenate(bp.robot_q)])
+    return StaticBound(width, infeasible, station, q_team, offset, bp.passage, solve.count,
+                       time.perf_counter() - solve.started, done == len(stations), done)
 
 
 def _carry(solve: _Solves, q: np.ndarray, start: float, station: float, width: float) -> np.ndarray | None:
@@ -396,22 +419,31 @@ def _solve(bp: _BoundPlant, station: float, width: float, clearance: float,
     return not result.GetInfeasibleConstraintNames(prog, FEASIBILITY_TOLERANCE), result.GetSolution(q)
 
 
+def _single_file(g: np.ndarray, fore: np.ndarray, radius: float) -> np.ndarray:
+    """Base centres (N, 2) for grasp points g (N, 2): `FILE_REACH` fore of its grasp for robots `fore`,
+    aft for the others, those on one side side by side `BASE_GAP` apart (bases of `radius`, m)."""
+    b = np.zeros_like(g)
+    is_fore = np.isin(np.arange(len(g)), fore)
+    for side, sign in ((is_fore, 1.0), (~is_fore, -1.0)):
+        idx = np.flatnonzero(side)[np.argsort(g[side, 1])]
+        ys = (2 * radius + BASE_GAP) * (np.arange(len(idx)) - 0.5 * (len(idx) - 1))
+        b[idx] = np.column_stack([g[idx, 0] + sign * FILE_REACH, ys])
+    return b
+
+
 def _guesses(bp: _BoundPlant, station: float, margin: float) -> list[np.ndarray]:
     """Initial configurations (plant q): the nominal formation, then the team in single file along P's x
-    (each base beyond its grasp point fore or aft, those on one side side by side); the gap leaves every
+    (`_single_file`: the foremost grasp's robot fore, the others aft; and the N // 2 foremost fore); the
+    gap leaves every
     base `GUESS_ROOM` beyond its margin."""
     s = bp.scenario
     yaw_O = math.radians(s.object.yaw_deg) - bp.passage.yaw_WP
     g = np.array([X.translation()[:2] for X in bp.X_PG])
     nominal = formation.nominal_base_positions(s, np.zeros(2), yaw_O)
-    fore = g[:, 0] > 1e-9 if np.any(g[:, 0] > 1e-9) else np.arange(len(g)) % 2 == 0
-    file = np.zeros_like(g)
-    for side, sign in ((fore, 1.0), (~fore, -1.0)):
-        idx = np.flatnonzero(side)[np.argsort(g[side, 1])]
-        ys = s.footprint.min_base_distance * (np.arange(len(idx)) - 0.5 * (len(idx) - 1))
-        file[idx] = np.column_stack([g[idx, 0] + sign * s.footprint.reach_max * 0.85, ys])
+    order = np.lexsort((g[:, 1], -g[:, 0]))  # foremost grasp first
+    files = [_single_file(g, order[:k], s.team.base.radius) for k in sorted({1, len(g) // 2})]
     out = []
-    for b in (nominal, file):
+    for b in (nominal, *files):
         q = bp.plant.GetDefaultPositions().copy()
         for i, rq in enumerate(bp.robot_q):
             face = math.atan2(g[i, 1] - b[i, 1], g[i, 0] - b[i, 0])
