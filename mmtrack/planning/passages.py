@@ -10,7 +10,8 @@ passage, every base position and yaw and every arm joint chosen freely, such tha
   * every collision geometry (the bases' cylinders, the arms' spheres as the online IK sees them,
     the object's box) is at least `margin` (m, default `footprint.obstacle_margin`) from the walls,
     and the robots at least `reach.CLEARANCE` (0.03 m, the IK's self-collision distance) from each
-    other and the arms (hands excepted) from the object (or `margin`, if smaller).
+    other and the arms (hands excepted) from the object (or `margin`, if smaller). The hands' distances
+    to the object and to each other are left out: the grasp fixes them, no configuration changes them.
 
 Assumptions. Quasi-static: a moving team needs such a configuration at the instant its object crosses
 the narrowest section, so w is a lower bound for the pipeline, not a guarantee that it passes (the
@@ -25,12 +26,16 @@ geometric one (to `tolerance`) where the solver misses a configuration.
 Method: optimisation and bisection on the width. The two walls ride on joints of a plant of their
 own (the lower one's place along and across the passage, the upper one's height above it: the width),
 so one plant serves every width and station. At a fixed width, the feasibility program is Drake's
-`InverseKinematics` with the conditions above, solved by SNOPT from a start. From each start (the
-nominal formation, the team in single file with each base fore or aft of its grasp), the width is
+`InverseKinematics` with the conditions above and no cost, solved by SNOPT (at most `MAJOR_ITERATIONS`)
+from a start, and where that fails once more with the arms at Q_READY. From each start (`_guesses`: the
+nominal formation, the team in single file with bases fore or aft of their grasps), the width is
 lowered in `STEP`s, each solve warm-started from the last configuration, until SNOPT fails, then
 bisected between the last success and the failure to `tolerance`. The bound is the largest over the
-stations (the object crosses all of them); a station after the first is only checked at the bound so
-far, and bisected above it where it fails there.
+stations (the object crosses all of them), the middle first; a later station is first reached by
+carrying the binding configuration there at the bound so far, and only where that fails searched
+from the starts above the bound. The result depends on the starts (measured: to about 0.1 m for four
+robots), and a solve at the edge of feasibility was once seen to end differently in two runs of the
+same inputs (four robots, 1.11 against 1.19 m), so do not expect bit-for-bit repeats.
 """
 from __future__ import annotations
 
