@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/world_suite.py --workers 0 --out runs/world_suite   # 36 worlds, data/*.yaml, 15 runs
     .venv/bin/python benchmarks/world_suite.py --worlds 6 --closed-loop 0 --out /tmp/suite
     .venv/bin/python benchmarks/world_suite.py --passages 3 4 --closed-loop 0 --no-data --out /tmp/suite34
+    .venv/bin/python benchmarks/world_suite.py --margin 0.1 --passages 4 --worlds 8 --no-data --out /tmp/m10k4
 
 Worlds (deterministic): world i = 0..W-1 is `build_world(first_seed + i, N, K, kind)` with kind
 TASK_KINDS[i % 6], N = 2 + (i // 6) % 3 and K = P[(i // 18) % len(P)] for P = `--passages`
@@ -63,12 +64,13 @@ def world_specs(count: int, first_seed: int = 0, passages: tuple[int, ...] = (1,
             for i in range(count)]
 
 
-def suite_entries(count: int, first_seed: int = 0, data: bool = True, passages: tuple[int, ...] = (1, 2)
-                  ) -> list[Entry]:
-    """The generated worlds of `world_specs`, then every data/*.yaml (if `data`)."""
+def suite_entries(count: int, first_seed: int = 0, data: bool = True, passages: tuple[int, ...] = (1, 2),
+                  margin: float | None = None) -> list[Entry]:
+    """The generated worlds of `world_specs` (passages `margin` above the bound, `mmtrack world --margin`; None:
+    the generator's default), then every data/*.yaml (if `data`)."""
     out = []
     for seed, n, k, kind in world_specs(count, first_seed, passages):
-        world = build_world(seed, n, k, kind)
+        world = build_world(seed, n, k, kind, **({} if margin is None else {"margin": margin}))
         out.append(Entry(world.scenario["name"], n, k, kind, world.to_yaml(), world.to_scenario()))
     for path in sorted(DATA.glob("*.yaml")) if data else []:
         s = load_scenario(path)
@@ -229,13 +231,16 @@ def main() -> None:
                     help="IK worker processes of each closed loop (0: solve in the simulation's process)")
     ap.add_argument("--passages", type=int, nargs="+", default=[1, 2], metavar="K", choices=range(1, MAX_PASSAGES + 1),
                     help="barrier counts of the generated worlds, 18 worlds each in turn (default 1 2)")
+    ap.add_argument("--margin", type=float, metavar="M",
+                    help="passages M (a fraction) above the bound, as `mmtrack world --margin M` (default: as it)")
     ap.add_argument("--no-data", action="store_true", help="leave out data/*.yaml")
     ap.add_argument("--out", type=Path, default=Path("runs/world_suite"))
     args = ap.parse_args()
     command = "python benchmarks/world_suite.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(args).items() if k != "no_data") + " --no-data" * args.no_data
-    entries = {e.name: e for e in suite_entries(args.worlds, args.first_seed, not args.no_data, tuple(args.passages))}
+        for k, v in vars(args).items() if k != "no_data" and v is not None) + " --no-data" * args.no_data
+    entries = {e.name: e for e in suite_entries(args.worlds, args.first_seed, not args.no_data, tuple(args.passages),
+                                                args.margin)}
     rows: dict[str, dict] = {}
     plans: dict[str, OfflinePlan] = {}
     try:

@@ -168,6 +168,7 @@ def test_cli_writes_refuses_and_overwrites(tmp_path, capsys):
     ("--n-robots", "5", "must be 2, 3 or 4, got 5"),
     ("--task", "zigzag", "must be one of sequence, eventually, until, either, patrol, mixed, got 'zigzag'"),
     ("--seed", "-3", "must be a non-negative integer, got -3"),
+    ("--margin", "1.5", "must be a fraction between 0 and 1, got 1.5"),
 ])
 def test_cli_bad_option_is_one_line(tmp_path, capsys, option, value, message):
     args = {"--seed": "1", "--n-robots": "3", "--passages": "2", "--task": "sequence"}
@@ -198,6 +199,30 @@ def test_generator_parameters():
     with pytest.raises(ScenarioError,
                        match=r"^passage_width: a 1.4 m square passage leaves a base centre 0\.\d\d m between"):
         build_world(7, 3, 3, passage_width=(1.4, 1.4), base_corridor=0.8)
+
+
+def test_passages_at_the_edge(tmp_path, capsys):
+    """`mmtrack world --margin M`: each passage (1 + M) times the narrowest width leaving a base centre 0.7 m
+    between the planner's super-ellipses (at M = 0 that width itself), the same world otherwise."""
+    corridors = {}
+    for margin in (0.0, 0.25):
+        out = tmp_path / f"m{margin}.yaml"
+        args = ["world", "--seed", "5", "--n-robots", "3", "--passages", "2", "--margin", str(margin)]
+        assert main([*args, "--out", str(out)]) == 0
+        text = out.read_text()
+        assert f"--task sequence --margin {margin:g} --out FILE`" in text.splitlines()[1]
+        s = load_scenario(out)
+        ses = scenario_superellipses(s)
+        for pieces in barriers(s):
+            _, y_pass, _ = passage(pieces)
+            x = np.concatenate([o.footprint[:, 0] for o in pieces])
+            corridors.setdefault(margin, []).append(base_corridor(ses, (x.min(), x.max()), y_pass))
+        check_scenario(s)  # raises ScenarioError on any problem
+    capsys.readouterr()
+    assert all(0.7 - 0.01 <= c <= 0.7 + 0.02 for c in corridors[0.0])  # at the bound: 0.7 m to the centimetre
+    assert all(c > 0.7 + 0.2 for c in corridors[0.25])
+    default = build_world(5, 3, 2, "sequence").to_scenario()
+    assert default.task.formula == s.task.formula and default.workspace == s.workspace
 
 
 @pytest.mark.parametrize("seed,n,k,kind", [(0, 3, 3, "sequence"), (1, 2, 2, "either")])

@@ -163,14 +163,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 # `mmtrack.studies.worlds` names its arguments as the function does; the user typed these options.
-_WORLD_OPTIONS = {"seed": "--seed", "n_robots": "--n-robots", "passages": "--passages", "task_kind": "--task"}
+_WORLD_OPTIONS = {"seed": "--seed", "n_robots": "--n-robots", "passages": "--passages", "task_kind": "--task",
+                  "margin": "--margin"}
 
 
 def _cmd_world(args: argparse.Namespace) -> int:
     from mmtrack.studies.worlds import build_world, write_world
 
     try:
-        world = build_world(args.seed, args.n_robots, args.passages, args.task)
+        margin = {} if args.margin is None else {"margin": args.margin}
+        world = build_world(args.seed, args.n_robots, args.passages, args.task, **margin)
         write_world(world, args.out, args.force)
     except ScenarioError as e:
         raise UserError(f"{_WORLD_OPTIONS.get(e.field, e.field)}: {e.reason}") from None
@@ -333,6 +335,9 @@ def _add_world(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--passages", type=int, required=True, help="number of barriers, one passage each (1 to 6)")
     p.add_argument("--task", default="sequence",
                    help="task template: sequence (default), eventually, until, either, patrol or mixed")
+    p.add_argument("--margin", type=float, metavar="M",
+                   help="passages at the edge: each M (a fraction, 0 to 1) above the narrowest width that leaves a "
+                   "base centre 0.7 m (default: drawn in 1.4-1.8 m and widened to that)")
     p.add_argument("--out", type=Path, required=True, help="scenario file to write (YAML)")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(func=_cmd_world)

@@ -12,7 +12,9 @@ less than the nominal formation's extent across the route for 3 and 4 robots, wh
 reconfigure (a pair stands fore and aft and passes in line; see `WorldParams`). The
 footprint planner sees each piece as an axis-aligned super-ellipse around it grown by a base's
 radius; the passage is widened (within the range) until those leave a base centre `base_corridor`
-and the band in which the object keeps the task's clearance. The other pieces are boxes of at
+and the band in which the object keeps the task's clearance. At the edge (`margin` M, `mmtrack world
+--margin M`) each passage is instead (1 + M) times `passage_bound`, the narrowest width that leaves a base
+centre `base_corridor`, and never widened. The other pieces are boxes of at
 most 2 m along y: a long box's super-ellipse bulges beyond its ends by ~19 % of its half-length
 and would close the passage. After each barrier stands a waypoint
 (the goal after the last), >= 1.5 m from every obstacle; each passage lies on the straight line
@@ -76,6 +78,9 @@ class WorldParams:
     # fore and aft, in line with the passages: the footprint planner does not turn a pair reliably
     # (measured, `either` worlds, one alternative: 16/16 planned at 0 deg, 7/16 at 90, 4/16 at 60).
     formation_angle_deg: float = 0.0
+    # Passages at the edge (`mmtrack world --margin M`): each passage `(1 + margin)` times the narrowest
+    # width the team passes (`passage_bound`), not widened; None: drawn in `passage_width` and widened (today's).
+    margin: float | None = None
 
     def problem(self) -> tuple[str, str] | None:
         """(field, reason) of the first inconsistent parameter, or None."""
@@ -89,6 +94,8 @@ class WorldParams:
         for name in ("passage_time", "window_slack"):
             if not getattr(self, name) >= 0:
                 return name, "must be non-negative"
+        if self.margin is not None and not 0 <= self.margin <= 1:
+            return "margin", f"must be a fraction between 0 and 1, got {self.margin}"
         if not 2 * self.clearance < self.passage_width[0]:
             return "clearance", "twice the clearance must be below the narrowest passage width"
         if self.passage_width[1] > 2.0:
@@ -264,43 +271,51 @@ class _Barrier:
     pieces: list[dict]
 
 
+def _gap_pieces(k: int, shape: str, w: float, form: float, lengths: np.ndarray, x: tuple[float, float],
+                y_pass: float, y_max: float) -> list[dict]:
+    """Barrier k's pieces: the two bordering its passage (`shape`, `w` m wide at y_pass, `lengths` m along y,
+    `form` as `_piece`'s), then the wall boxes up to the workspace's edges y = +-y_max (m)."""
+    (x0, x1), xc = x, 0.5 * (x[0] + x[1])
+    out = []
+    for side, sign, length in (("lower", -1.0, lengths[0]), ("upper", 1.0, lengths[1])):
+        y_near = y_pass + sign * w / 2
+        y_far = y_near + sign * length
+        if sign * (sign * y_max - y_far) < 0.6:  # no room for a wall piece: reach the edge
+            y_far = sign * y_max
+        out.append({"name": f"b{k}_{shape}_{side}", "height": OBSTACLE_HEIGHT,
+                    "polygon": _piece(shape, form, xc, x1 - x0, y_near, y_far)})
+        rest = sign * y_max - y_far
+        n_walls = math.ceil(abs(rest) / WALL_PIECE - 1e-9)
+        edges = [y_far + rest * i / max(n_walls, 1) for i in range(n_walls + 1)]
+        for i in range(n_walls):
+            y0, y1 = sorted((edges[i], edges[i + 1]))
+            out.append({"name": f"b{k}_wall_{side}{i + 1}", "height": OBSTACLE_HEIGHT,
+                        "polygon": _rect(x0, x1, y0, y1)})
+    return out
+
+
+def _gap_corridor(k: int, shape: str, pieces: list[dict], x: tuple[float, float], y_pass: float) -> float:
+    """`base_corridor` (m) of the two pieces bordering barrier k's passage."""
+    gap = planner_superellipses([o["polygon"] for o in pieces if o["name"].startswith(f"b{k}_{shape}_")])
+    return base_corridor(gap, x, y_pass)
+
+
 def _barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: float, p: WorldParams,
              rng: np.random.Generator) -> _Barrier:
     """Barrier k, its passage centred at y_pass. The planner's super-ellipses of the gap pieces must
     leave a base centre `base_corridor`, and more than the band in which the object centre keeps
     the task's clearance (plus BAND_MARGIN each side): the bases' centroid follows the object. The
     width, drawn in `passage_width`, is widened up to the range's top; where that cannot help the
-    shape's proportions are redrawn; as a last resort the passage is square at the widest."""
-    (x0, x1), xc = x, 0.5 * (x[0] + x[1])
+    shape's proportions are redrawn; as a last resort the passage is square at the widest.
+    With `margin`, `_edge_barrier`."""
+    if p.margin is not None:
+        return _edge_barrier(k, shape, x, y_pass, y_max, p, rng)
     hi = p.passage_width[1]
-
-    def build(shape: str, w: float, form: float, lengths: np.ndarray) -> list[dict]:
-        out = []
-        for side, sign, length in (("lower", -1.0, lengths[0]), ("upper", 1.0, lengths[1])):
-            y_near = y_pass + sign * w / 2
-            y_far = y_near + sign * length
-            if sign * (sign * y_max - y_far) < 0.6:  # no room for a wall piece: reach the edge
-                y_far = sign * y_max
-            out.append({"name": f"b{k}_{shape}_{side}", "height": OBSTACLE_HEIGHT,
-                        "polygon": _piece(shape, form, xc, x1 - x0, y_near, y_far)})
-            rest = sign * y_max - y_far
-            n_walls = math.ceil(abs(rest) / WALL_PIECE - 1e-9)
-            edges = [y_far + rest * i / max(n_walls, 1) for i in range(n_walls + 1)]
-            for i in range(n_walls):
-                y0, y1 = sorted((edges[i], edges[i + 1]))
-                out.append({"name": f"b{k}_wall_{side}{i + 1}", "height": OBSTACLE_HEIGHT,
-                            "polygon": _rect(x0, x1, y0, y1)})
-        return out
-
-    def corridor_of(shape: str, pieces: list[dict]) -> float:
-        gap = planner_superellipses([o["polygon"] for o in pieces if o["name"].startswith(f"b{k}_{shape}_")])
-        return base_corridor(gap, x, y_pass)
-
     w, form, lengths = rng.uniform(*p.passage_width), rng.uniform(), rng.uniform(1.0, 1.5, size=2)
     for _ in range(12):
         w = round(w, 2)
-        pieces = build(shape, w, form, lengths)
-        corridor = corridor_of(shape, pieces)
+        pieces = _gap_pieces(k, shape, w, form, lengths, x, y_pass, y_max)
+        corridor = _gap_corridor(k, shape, pieces, x, y_pass)
         band = w - 2 * p.clearance + 2 * BAND_MARGIN
         if corridor >= max(p.base_corridor, band):
             return _Barrier(x, y_pass, shape, w, corridor, pieces)
@@ -308,13 +323,42 @@ def _barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: f
             form, lengths = rng.uniform(), rng.uniform(1.0, 1.5, size=2)
         else:
             w = min(w + p.base_corridor - corridor + 0.01, hi)
-    pieces = build("square", hi, form, lengths)
-    corridor = corridor_of("square", pieces)
+    pieces = _gap_pieces(k, "square", hi, form, lengths, x, y_pass, y_max)
+    corridor = _gap_corridor(k, "square", pieces, x, y_pass)
     if corridor >= max(p.base_corridor, hi - 2 * p.clearance + 2 * BAND_MARGIN):
         return _Barrier(x, y_pass, "square", hi, corridor, pieces)
     raise ScenarioError("passage_width", f"a {hi} m square passage leaves a base centre {corridor:.2f} m between the "
                         f"footprint planner's super-ellipses: less than base_corridor {p.base_corridor} m or than "
                         f"the object's band at clearance {p.clearance} m")
+
+
+def _edge_barrier(k: int, shape: str, x: tuple[float, float], y_pass: float, y_max: float, p: WorldParams,
+                  rng: np.random.Generator) -> _Barrier:
+    """Barrier k with its passage `(1 + margin)` times `passage_bound` wide (to the centimetre), never widened;
+    the shape's proportions redrawn (at most 12 times) until the object's band (its clearance, plus
+    BAND_MARGIN each side) lies within the bases' corridor."""
+    for _ in range(12):
+        form, lengths = rng.uniform(), rng.uniform(1.0, 1.5, size=2)
+        w = round((1 + p.margin) * passage_bound(k, shape, form, lengths, x, y_pass, y_max, p), 2)
+        pieces = _gap_pieces(k, shape, w, form, lengths, x, y_pass, y_max)
+        corridor = _gap_corridor(k, shape, pieces, x, y_pass)
+        if w > 2 * p.clearance and corridor >= w - 2 * p.clearance + 2 * BAND_MARGIN:
+            return _Barrier(x, y_pass, shape, w, corridor, pieces)
+    raise ScenarioError("margin", f"no {shape} passage {p.margin:g} above the bound keeps the object's band at "
+                        f"clearance {p.clearance} m within the bases' corridor")
+
+
+def passage_bound(k: int, shape: str, form: float, lengths: np.ndarray, x: tuple[float, float], y_pass: float,
+                  y_max: float, p: WorldParams) -> float:
+    """The narrowest width (m, to the millimetre) of barrier k's passage at which its pieces' super-ellipses
+    leave a base centre `base_corridor` (the generator's criterion; bisected between twice the clearance and
+    that plus 2 m: the corridor grows with the width)."""
+    lo, hi = 2 * p.clearance, 2 * p.clearance + 2.0
+    while hi - lo > 1e-3:
+        w = 0.5 * (lo + hi)
+        corridor = _gap_corridor(k, shape, _gap_pieces(k, shape, w, form, lengths, x, y_pass, y_max), x, y_pass)
+        lo, hi = (lo, w) if corridor >= p.base_corridor else (w, hi)
+    return round(hi, 3)
 
 
 # ------------------------------------------------------------------ the generator
@@ -510,12 +554,15 @@ def _header(seed: int, n_robots: int, K: int, task_kind: str, p: WorldParams, ba
     defaults = WorldParams()
     changed = [f"{f.name}={getattr(p, f.name)!r}" for f in fields(WorldParams)
                if getattr(p, f.name) != getattr(defaults, f.name)]
+    margin = "" if p.margin is None else f" --margin {p.margin:g}"
+    by_cli = changed == ([f"margin={p.margin!r}"] if margin else [])  # what `mmtrack world` can make
     return (
         f"Generated world: {K} barrier{'s' * (K > 1)} with one passage{' each' * (K > 1)}, {n_robots} mobile Pandas, "
         f"task `{task_kind}`.",
         f"Made by mmtrack.studies.worlds.build_world({seed}, {n_robots}, {K}, {task_kind!r}, "
-        f"{', '.join(changed)})" if changed else
-        f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind} --out FILE`",
+        f"{', '.join(changed)})" if not by_cli else
+        f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind}{margin} "
+        "--out FILE`",
         "(the same arguments give the same file). Same format as data/paper.yaml, which documents it.",
         "",
         "The object travels along +x from its start to the goal. Each barrier spans the workspace in y.",
