@@ -6,8 +6,10 @@
     .venv/bin/python benchmarks/world_suite.py --margin 0.1 --passages 4 --worlds 8 --no-data --out /tmp/m10k4
 
 Worlds (deterministic): world i = 0..W-1 is `build_world(first_seed + i, N, K, kind)` with kind
-TASK_KINDS[i % 6], N = 2 + (i // 6) % 3 and K = P[(i // 18) % len(P)] for P = `--passages`
-(default 1 2), so 36 worlds hold every (kind, N, K) once and any 18 consecutive ones every (kind, N);
+TASK_KINDS[i % 6], N = T[(i // 6) % len(T)] for T = `--n-robots` (default 2 3 4) and
+K = P[(i // (6 len(T))) % len(P)] for P = `--passages` (default 1 2), so 36 worlds hold every (kind, N, K)
+once and any 18 consecutive ones every (kind, N); `--margin M` makes each passage M above the bound
+(`mmtrack world --margin`);
 then every data/*.yaml. Each is
 planned by `plan_offline` (MAPS^2, smoothing, footprints, footprint-aware re-plans); a failure is
 recorded with its one-line reason and the suite goes on. The closed loop (`mmtrack.app.run.run_job` on
@@ -57,19 +59,20 @@ class Entry:
     scenario: Scenario
 
 
-def world_specs(count: int, first_seed: int = 0, passages: tuple[int, ...] = (1, 2)
+def world_specs(count: int, first_seed: int = 0, passages: tuple[int, ...] = (1, 2), teams: tuple[int, ...] = (2, 3, 4)
                 ) -> list[tuple[int, int, int, str]]:
     """(seed, N, K, kind) of the suite's generated worlds, in order (see the module docstring)."""
-    return [(first_seed + i, 2 + (i // 6) % 3, passages[(i // 18) % len(passages)], TASK_KINDS[i % len(TASK_KINDS)])
-            for i in range(count)]
+    n = len(TASK_KINDS)
+    return [(first_seed + i, teams[(i // n) % len(teams)], passages[(i // (n * len(teams))) % len(passages)],
+             TASK_KINDS[i % n]) for i in range(count)]
 
 
 def suite_entries(count: int, first_seed: int = 0, data: bool = True, passages: tuple[int, ...] = (1, 2),
-                  margin: float | None = None) -> list[Entry]:
+                  margin: float | None = None, teams: tuple[int, ...] = (2, 3, 4)) -> list[Entry]:
     """The generated worlds of `world_specs` (passages `margin` above the bound, `mmtrack world --margin`; None:
     the generator's default), then every data/*.yaml (if `data`)."""
     out = []
-    for seed, n, k, kind in world_specs(count, first_seed, passages):
+    for seed, n, k, kind in world_specs(count, first_seed, passages, teams):
         world = build_world(seed, n, k, kind, **({} if margin is None else {"margin": margin}))
         out.append(Entry(world.scenario["name"], n, k, kind, world.to_yaml(), world.to_scenario()))
     for path in sorted(DATA.glob("*.yaml")) if data else []:
@@ -230,7 +233,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, choices=(0, 1), default=1,
                     help="IK worker processes of each closed loop (0: solve in the simulation's process)")
     ap.add_argument("--passages", type=int, nargs="+", default=[1, 2], metavar="K", choices=range(1, MAX_PASSAGES + 1),
-                    help="barrier counts of the generated worlds, 18 worlds each in turn (default 1 2)")
+                    help="barrier counts of the generated worlds, 6 per team size each in turn (default 1 2)")
+    ap.add_argument("--n-robots", type=int, nargs="+", default=[2, 3, 4], metavar="N", choices=(2, 3, 4),
+                    help="team sizes of the generated worlds, 6 worlds (one per kind) each in turn (default 2 3 4)")
     ap.add_argument("--margin", type=float, metavar="M",
                     help="passages M (a fraction) above the bound, as `mmtrack world --margin M` (default: as it)")
     ap.add_argument("--no-data", action="store_true", help="leave out data/*.yaml")
@@ -240,7 +245,7 @@ def main() -> None:
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
         for k, v in vars(args).items() if k != "no_data" and v is not None) + " --no-data" * args.no_data
     entries = {e.name: e for e in suite_entries(args.worlds, args.first_seed, not args.no_data, tuple(args.passages),
-                                                args.margin)}
+                                                args.margin, tuple(args.n_robots))}
     rows: dict[str, dict] = {}
     plans: dict[str, OfflinePlan] = {}
     try:

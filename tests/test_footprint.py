@@ -399,9 +399,10 @@ def test_wall_gap_refused_with_one_superellipse_per_wall():
 
 
 def gap_world(gap: float, block: float = 1.0, max_replans: int = 3, maps2_iterations: int = 4000,
-              fallback: str = "none"):
+              fallback: str = "none", strategies: tuple[str, ...] = ()):
     """data/quick.yaml's task over 30 s with two 1 m x `block` blocks `gap` m apart on the straight
-    path, room around them (|y| <= 4 m), three robots; the reach band alone unless `fallback`."""
+    path, room around them (|y| <= 4 m), three robots; the reach band alone unless `fallback`; the
+    clearance re-plans alone unless `strategies` (`footprint.replan_strategies`; tests/test_replan.py)."""
     data = yaml.safe_load((DATA / "quick.yaml").read_text())
     data["workspace"] = {"x": [-4, 4], "y": [-4, 4]}
     h = gap / 2 + block / 2
@@ -409,7 +410,8 @@ def gap_world(gap: float, block: float = 1.0, max_replans: int = 3, maps2_iterat
                          {"name": "block_south", "height": 1.2, "box": {"center": [0.0, -h], "size": [1.0, block]}}]
     data["task"]["horizon"] = 30
     data["task"]["formula"] = "G[28,30](norm(p - [2.5, 0, 0.6]) <= eps) & G[0,30](clearance >= 0.5)"
-    data["footprint"] = {"n_steps": 60, "max_replans": max_replans, "fallback_formulation": fallback}
+    data["footprint"] = {"n_steps": 60, "max_replans": max_replans, "fallback_formulation": fallback,
+                         "replan_strategies": list(strategies)}
     data["maps2"]["max_iterations"] = maps2_iterations
     return scenario_from_dict(data)
 
@@ -438,6 +440,7 @@ def test_replanning_takes_the_object_round_a_gap_the_bases_cannot_pass():
     assert len(plan.replans) == 1
     r = plan.replans[0]
     assert r["obstacles"] and set(r["obstacles"]) <= {"block_north", "block_south"} and "super-ellipse" in r["reason"]
+    assert r["strategy"] == "clearance" and r["passage"].startswith("the passage between 'block_")
     lo, hi = r["times_s"]
     assert 5.0 <= lo <= hi <= 25.0
     named = sorted(c.split("](")[1].split(")")[0] for c in r["change"])

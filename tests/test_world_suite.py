@@ -26,6 +26,8 @@ def test_worlds_cover_every_kind_n_and_k():
     deeper = suite.world_specs(54, passages=(3, 4, 6))  # --passages 3 4 6: 18 worlds each, in turn
     assert [k for _, _, k, _ in deeper] == [3] * 18 + [4] * 18 + [6] * 18
     assert sorted((kind, n) for _, n, k, kind in deeper if k == 6) == sorted(itertools.product(TASK_KINDS, (2, 3, 4)))
+    teams = suite.world_specs(24, passages=(1, 4), teams=(3, 4))  # --n-robots 3 4: 6 worlds each, in turn
+    assert [(n, k) for _, n, k, _ in teams] == [(3, 1)] * 6 + [(4, 1)] * 6 + [(3, 4)] * 6 + [(4, 4)] * 6
 
 
 def test_closed_loop_subset_takes_n_in_turn_and_balances_kinds():

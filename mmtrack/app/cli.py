@@ -44,7 +44,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     try:
-        summary = run_plan(scenario, args.out, args.force, args.seed)
+        summary = run_plan(scenario, args.out, args.force, args.seed, progress=print)
     except (FileExistsError, Maps2Error, SmoothingError) as e:
         raise UserError(str(e)) from None
     print(

@@ -234,6 +234,11 @@ class FootprintParams:
     # object, each asking replan_clearance_step m more clearance from the obstacle the bases could not pass.
     max_replans: int = Field(default=3, ge=0)
     replan_clearance_step: float = Field(default=0.3, gt=0)
+    # Before those, the object's trajectory adjusted where the bases failed (mmtrack.planning.replan), each
+    # strategy at most once per passage, not counted in max_replans: `offset` (across the passage, away from
+    # the obstacle named), `pause` (the object still before it while the bases reconfigure), `slower` (the
+    # passage at half the pace); [] as before.
+    replan_strategies: tuple[Literal["offset", "pause", "slower"], ...] = ("offset", "pause", "slower")
     # Where `formulation` finds no base trajectories along an object trajectory, the planner tries this one
     # on the same trajectory (the paper's has no reach band: its bases may stand farther from the object and
     # file through a gap); `none`: no second try. plan_summary.json names the one that planned; a re-plan of

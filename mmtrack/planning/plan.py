@@ -7,7 +7,10 @@ footprints) into an `OfflinePlan`, whose `samples()` are what the online IK read
 
 Footprint-aware re-planning (`plan_offline`): MAPS^2 chooses the object's path without the
 team's footprint, so it may pass where the bases cannot (eq_passage:opt infeasible near obstacle
-O over [t1, t2]). The object is then planned again for a stronger task,
+O over [t1, t2]). The object's trajectory is first adjusted there (`footprint.replan_strategies`,
+`mmtrack.planning.replan`: shifted across the passage, a pause before it, the passage slower; phi checked
+on each, each strategy once per passage, in the order the failure asks, recorded in `replans` with its
+strategy, the passage and what failed). Then it is planned again for a stronger task,
 phi & G[t1 - pad, t2 + pad](clearance_O >= c + `footprint.replan_clearance_step`), c the failed
 path's least clearance from O over that window (pad: the time the object takes to travel the
 formation's diameter), and the same for the obstacles it passes as closely there (the other side
@@ -29,6 +32,7 @@ import json
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
@@ -47,6 +51,7 @@ from mmtrack.planning.footprint import (
 from mmtrack.planning.footprint.checks import time_span
 from mmtrack.planning.maps2 import Maps2Error, Maps2Result, plan_maps2
 from mmtrack.planning.references import PlanSamples
+from mmtrack.planning.replan import STRATEGIES, adjust, approach_pad, strategy_order
 from mmtrack.planning.smoothing import (
     Smoothed,
     SmoothingError,
@@ -151,11 +156,12 @@ def write_plan_files(plan: OfflinePlan, directory: Path) -> None:
     (directory / "plan_summary.json").write_text(json.dumps(plan.summary(), indent=2) + "\n")
 
 
-def run_plan(scenario: Scenario, out_dir: Path, force: bool, seed: int | None = None) -> dict:
+def run_plan(scenario: Scenario, out_dir: Path, force: bool, seed: int | None = None,
+             progress: Callable[[str], None] | None = None) -> dict:
     """Plan the object and the bases; write DIR/{object_trajectory.csv, maps2_samples.csv,
-    base_trajectories.csv, plan_summary.json}."""
+    base_trajectories.csv, plan_summary.json}; `progress` gets a line per re-plan of the object."""
     check_free(out_dir, force)
-    plan = plan_offline(scenario, seed)
+    plan = plan_offline(scenario, seed, progress)
     with atomic_dir(out_dir, "replace" if force else "error") as tmp:
         write_plan_files(plan, tmp)
     return plan.summary()
@@ -201,7 +207,7 @@ def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula,
     every other one the failed path passes as closely there (the other side of a gap: more clearance
     from one side alone would only push the object to the other), each asking
     `replan_clearance_step` (m) more than the failed path's least clearance from it over the window."""
-    pad = 2 * scenario.team.formation_radius / scenario.task.max_object_speed
+    pad = approach_pad(scenario)
     step = scenario.footprint.replan_clearance_step
     traj = plan.object_trajectory
     parts, changes = [target], []
@@ -217,46 +223,106 @@ def _strengthened(scenario: Scenario, plan: PlanResult, target: Formula,
     return And(tuple(parts)), changes
 
 
-def plan_offline(scenario: Scenario, seed: int | None = None) -> OfflinePlan:
+def plan_offline(scenario: Scenario, seed: int | None = None,
+                 progress: Callable[[str], None] | None = None) -> OfflinePlan:
     """MAPS^2 and smoothing, then the footprint planner along the smoothed object trajectory; where
-    that is infeasible near obstacles, the object re-planned (module docstring); where MAPS^2 finds
-    no trajectory for the stronger task, or the smoothing of the first plan violates phi (a witness
-    instant cut off at a sharp turn), it tries the next seed. Each object plan after the first
-    counts against `footprint.max_replans`, and all of them against `footprint.time_budget_s` (checked
-    between attempts and between the footprint planner's windows); then raises the last
-    FootprintInfeasible (obstacle(s), times; past the budget, the passage and what was tried) or SmoothingError."""
+    that is infeasible near obstacles, the object's trajectory adjusted at the passage
+    (`footprint.replan_strategies`, `mmtrack.planning.replan`), then re-planned (module docstring); where
+    MAPS^2 finds no trajectory for the stronger task, or the smoothing of the first plan violates phi (a
+    witness instant cut off at a sharp turn), it tries the next seed. Each object plan after the first
+    but the adjustments counts against `footprint.max_replans`, and all of them against
+    `footprint.time_budget_s` (checked between attempts and between the footprint planner's windows); then
+    raises the last FootprintInfeasible (obstacle(s), times; past the budget, the passage and what was
+    tried) or SmoothingError. `progress` gets a line per re-plan."""
     seed = scenario.seed if seed is None else seed
-    budget = scenario.footprint.max_replans
     started = time.perf_counter()
     deadline = started + scenario.footprint.time_budget_s
     replans: list[dict] = []
     result, seed = _first_object_plan(scenario, seed, replans)
     target: Formula = result.phi
+    tried: set[tuple] = set()
     while True:
         try:
             return OfflinePlan(result, plan_footprints(scenario, result.object_trajectory, deadline), tuple(replans))
         except FootprintTimeout as e:
             raise _out_of_time(scenario, result, e, replans, started) from None
         except FootprintInfeasible as e:
-            if not e.spans or len(replans) >= budget:
+            if not e.spans:
                 raise _after(scenario, result, e, replans) from None
-            failure = e
-            target, change = _strengthened(scenario, result, target, e)
-        while True:
-            if time.perf_counter() > deadline:
-                raise _out_of_time(scenario, result, failure, replans, started)
-            replans.append({"obstacles": list(failure.obstacles), "times_s": list(failure.times),
-                            "reason": str(failure), "change": change, "seed": seed})
-            try:
-                result = plan_object(scenario, seed, target, deadline)
-                replans[-1]["stl_robustness_plan"] = result.robustness.value
-                break
-            except (Maps2Error, SmoothingError) as m:
-                replans[-1]["object_plan"] = f"failed: {m}"
-                if len(replans) >= budget:
-                    raise _after(scenario, result, failure, replans) from None
-                seed += 1
-                change = [f"the same task with seed {seed}"]
+            adjusted = _informed(scenario, result, e, replans, tried, progress)
+            if adjusted is not None:
+                result = adjusted
+                continue
+            if _counted(replans) >= scenario.footprint.max_replans:
+                raise _after(scenario, result, e, replans) from None
+            result, seed, target = _replanned(scenario, result, e, _strengthened(scenario, result, target, e),
+                                              seed, replans, (started, deadline), progress)
+
+
+def _replanned(scenario: Scenario, result: PlanResult, failure: FootprintInfeasible, task: tuple[Formula, list[str]],
+               seed: int, replans: list[dict], clock: tuple[float, float], progress: Callable[[str], None] | None
+               ) -> tuple[PlanResult, int, Formula]:
+    """The object planned again by MAPS^2 for `task` (the stronger formula, its changes in words) after
+    `failure` on `result`; where MAPS^2 fails, with the next seed: the plan, its seed and the formula.
+    Raises `_after` once `footprint.max_replans` is spent, `_out_of_time` past the deadline
+    (`clock`: the start and the deadline, perf_counter s)."""
+    target, change = task
+    while True:
+        if time.perf_counter() > clock[1]:
+            raise _out_of_time(scenario, result, failure, replans, clock[0])
+        replans.append({"strategy": "clearance", "passage": passage_at(scenario, result, failure),
+                        "obstacles": list(failure.obstacles), "times_s": list(failure.times),
+                        "reason": str(failure), "change": change, "seed": seed})
+        try:
+            plan = plan_object(scenario, seed, target, clock[1])
+            replans[-1]["stl_robustness_plan"] = plan.robustness.value
+            _report(progress, replans)
+            return plan, seed, target
+        except (Maps2Error, SmoothingError) as m:
+            replans[-1]["object_plan"] = f"failed: {m}"
+            _report(progress, replans)
+            if _counted(replans) >= scenario.footprint.max_replans:
+                raise _after(scenario, result, failure, replans) from None
+            seed += 1
+            change = [f"the same task with seed {seed}"]
+
+
+def _informed(scenario: Scenario, result: PlanResult, e: FootprintInfeasible, replans: list[dict], tried: set[tuple],
+              progress: Callable[[str], None] | None) -> PlanResult | None:
+    """`result` adjusted at the passage where `e` failed by the first of `strategy_order` not yet tried
+    there (`tried`: (passage, strategy), updated) that keeps phi; appended to `replans`. None where none is
+    left (or `e` was found before solving: no adjustment opens a closed passage)."""
+    if e.a_priori:
+        return None
+    key = tuple(sorted(passage_pair(scenario, result, e)))
+    for strategy in strategy_order(e, scenario.footprint.replan_strategies):
+        if (key, strategy) in tried:
+            continue
+        tried.add((key, strategy))
+        adjusted = adjust(strategy, scenario, result.phi, result.smoothed, result.robustness.value, e)
+        if adjusted is None:
+            continue
+        replans.append({"strategy": strategy, "passage": passage_at(scenario, result, e),
+                        "obstacles": list(e.obstacles), "times_s": list(e.times), "reason": str(e),
+                        "change": [adjusted.change], "seed": result.seed,
+                        "stl_robustness_plan": adjusted.robustness.value})
+        _report(progress, replans)
+        return replace(result, smoothed=adjusted.smoothed, robustness=adjusted.robustness)
+    return None
+
+
+def _counted(replans: list[dict]) -> int:
+    """The re-plans that count against `footprint.max_replans`: all but the adjustments (`STRATEGIES`)."""
+    return sum(r["strategy"] not in STRATEGIES for r in replans)
+
+
+def _report(progress: Callable[[str], None] | None, replans: list[dict]) -> None:
+    """The last re-plan in a line, to `progress`."""
+    if progress is not None:
+        r = replans[-1]
+        outcome = r.get("object_plan", f"phi robustness {r.get('stl_robustness_plan', float('nan')):.3f}")
+        progress(f"re-plan {len(replans)} ({r['strategy']}"
+                 + (f", {r['passage']}" if r.get("passage") else "") + f"): {' & '.join(r['change'])}: {outcome}")
 
 
 def _first_object_plan(scenario: Scenario, seed: int, replans: list[dict]) -> tuple[PlanResult, int]:
@@ -268,7 +334,7 @@ def _first_object_plan(scenario: Scenario, seed: int, replans: list[dict]) -> tu
         except SmoothingError as m:
             if len(replans) >= scenario.footprint.max_replans:
                 raise
-            replans.append({"obstacles": [], "times_s": [], "reason": str(m),
+            replans.append({"strategy": "seed", "obstacles": [], "times_s": [], "reason": str(m),
                             "change": [f"the same task with seed {seed + 1}"], "seed": seed})
             seed += 1
 
@@ -283,19 +349,27 @@ def _after(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible, replans
                                e.obstacles, e.times, e.spans, tuple(replans))
 
 
-def passage_at(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> str:
-    """Where `e` failed, in words: the passage between its first obstacle and the one the object passes
-    as closely over that span (the other side of the gap), their footprints' distance (m), and the times
-    (s) the object on `plan` is within the formation radius of the gap (else `e`'s span)."""
-    if not e.spans:
-        return f"at {time_span(np.array(e.times))}" if e.times else "before any obstacle"
+def passage_pair(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> tuple[str, ...]:
+    """The obstacles of the passage where `e` failed: its first obstacle and the one the object on `plan`
+    passes as closely over that span (the other side of the gap), if any."""
     name, t1, t2 = e.spans[0]
     others = [o for o in scenario.obstacles if o.name != name]
     if not others:
-        return f"beside {name!r} at {time_span(np.array([t1, t2]))}"
+        return (name,)
     p = sample_trajectory(plan.object_trajectory, np.linspace(t1, t2, 101))
-    other = min(others, key=lambda o: float(o.signed_distance(p).min()))
-    obstacle = next(o for o in scenario.obstacles if o.name == name)
+    return name, min(others, key=lambda o: float(o.signed_distance(p).min())).name
+
+
+def passage_at(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> str:
+    """Where `e` failed, in words: the passage of `passage_pair`, their footprints' distance (m), and the
+    times (s) the object on `plan` is within the formation radius of the gap (else `e`'s span)."""
+    if not e.spans:
+        return f"at {time_span(np.array(e.times))}" if e.times else "before any obstacle"
+    pair = passage_pair(scenario, plan, e)
+    _, t1, t2 = e.spans[0]
+    if len(pair) == 1:
+        return f"beside {pair[0]!r} at {time_span(np.array([t1, t2]))}"
+    obstacle, other = (next(o for o in scenario.obstacles if o.name == n) for n in pair)
     qa, qb = closest_points(obstacle.footprint, other.footprint)
     traj = plan.object_trajectory
     t = np.arange(traj.start_time(), traj.end_time(), 0.1)
@@ -303,7 +377,7 @@ def passage_at(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> 
     s = np.clip((xy - qa) @ (qb - qa) / max(float((qb - qa) @ (qb - qa)), 1e-12), 0.0, 1.0)
     near = t[np.linalg.norm(xy - (qa + s[:, None] * (qb - qa)), axis=1) <= scenario.team.formation_radius]
     when = time_span(near if near.size else np.array([t1, t2]))
-    return f"the passage between {name!r} and {other.name!r} ({np.linalg.norm(qb - qa):.2f} m wide) at {when}"
+    return f"the passage between {pair[0]!r} and {pair[1]!r} ({np.linalg.norm(qb - qa):.2f} m wide) at {when}"
 
 
 def _tried(scenario: Scenario, replans: list[dict]) -> str:

@@ -10,13 +10,16 @@ class FootprintInfeasible(ScenarioError):
 
     `spans` holds (obstacle, t_first, t_last) per obstacle (default: each obstacle over `times`);
     `replans` the re-plans of the object tried before giving up (`mmtrack.planning.plan.plan_offline`);
-    `a_priori`: found before solving (`checks`), so no formulation has a solution either.
+    `a_priori`: found before solving (`checks`), so no formulation has a solution either;
+    `kind`: the constraint still violated (`violations`: "obstacle" where the bases overlap a super-ellipse,
+    "step", "reach", ...; "" unknown).
     """
 
     def __init__(self, field_path: str, reason: str, obstacles: tuple[str, ...] = (),
                  times: tuple[float, float] | None = None, spans: tuple[tuple[str, float, float], ...] | None = None,
-                 replans: tuple[dict, ...] = (), a_priori: bool = False):
+                 replans: tuple[dict, ...] = (), a_priori: bool = False, kind: str = ""):
         self.obstacles = obstacles
+        self.kind = kind
         self.times = times
         self.spans = spans if spans is not None else tuple((o, *times) for o in obstacles) if times else ()
         self.replans = replans

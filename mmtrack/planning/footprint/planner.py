@@ -61,7 +61,7 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial, deadline: flo
             raise
         except FootprintInfeasible as f:  # the fallback's obstacles and times, for the object's re-plan
             raise FootprintInfeasible(f.field, f"{e.reason}; formulation {fallback}: {f.reason}", f.obstacles,
-                                      f.times, f.spans) from None
+                                      f.times, f.spans, kind=f.kind) from None
     return replace(plan, report=replace(plan.report, total_time_s=time.perf_counter() - t_start))
 
 

@@ -68,7 +68,7 @@ def diagnose(pr: Problem, b: np.ndarray, th: np.ndarray | None, status: str) -> 
                 "obstacles" if names else "footprint",
                 f"no feasible base trajectories ({status}): the {kind} constraint is violated by up to "
                 f"{amount.max():.3g} at {time_span(pr.t[ks])}{against}", names,
-                (float(pr.t[ks].min()), float(pr.t[ks].max())), spans)
+                (float(pr.t[ks].min()), float(pr.t[ks].max())), spans, kind=kind)
     return FootprintInfeasible("footprint", f"SNOPT failed ({status}) although no constraint is violated")
 
 
@@ -95,7 +95,7 @@ def _overlap(pr: Problem, obst: np.ndarray, status: str) -> FootprintInfeasible:
     tk = pr.t[ks]
     return FootprintInfeasible(
         "obstacles", f"no collision-free base positions ({status}): the bases still overlap the super-ellipse of "
-        + ", ".join(parts), tuple(n for n, _, _ in spans), (float(tk.min()), float(tk.max())), spans)
+        + ", ".join(parts), tuple(n for n, _, _ in spans), (float(tk.min()), float(tk.max())), spans, kind="obstacle")
 
 
 def out_of_time(pr: Problem, ks: int, ke: int, deadline: float | None) -> FootprintTimeout | None:
