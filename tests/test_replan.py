@@ -3,6 +3,8 @@ passage and a lateral offset on a real object plan, each checked against the sce
 speed bounds; and, in `plan_offline`, each adjustment recorded in `replans` (issue 27, item 3)."""
 from __future__ import annotations
 
+import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -10,9 +12,10 @@ import numpy as np
 import pytest
 import yaml
 
+from mmtrack.app.cli import main
 from mmtrack.config.scenario import scenario_from_dict
 from mmtrack.planning.footprint import FootprintInfeasible
-from mmtrack.planning.plan import plan_object
+from mmtrack.planning.plan import plan_object, plan_offline
 from mmtrack.planning.replan import CATCH_UP_PACE, SLOW_PACE, adjust, strategy_order
 from mmtrack.planning.smoothing import sample_trajectory
 
@@ -20,6 +23,11 @@ DATA = Path(__file__).resolve().parent.parent / "data"
 
 
 def gap(width: float = 1.6, horizon: int = 50, y0: float = 0.0, **footprint):
+    """The scenario of `gap_data`."""
+    return scenario_from_dict(gap_data(width, horizon, y0, **footprint))
+
+
+def gap_data(width: float = 1.6, horizon: int = 50, y0: float = 0.0, **footprint) -> dict:
     """data/quick.yaml's two blocks `width` m apart, closing the workspace (no way round), the task over
     `horizon` s from (-2.5, y0) to (2.5, y0): the object crosses the gap (x = 0) about halfway."""
     data = yaml.safe_load((DATA / "quick.yaml").read_text())
@@ -32,7 +40,7 @@ def gap(width: float = 1.6, horizon: int = 50, y0: float = 0.0, **footprint):
     data["task"]["formula"] = (f"G[{horizon - 2},{horizon}](norm(p - [2.5, {y0}, 0.6]) <= eps) "
                                f"& G[0,{horizon}](clearance >= 0.5)")
     data["footprint"] = {"n_steps": 2 * horizon} | footprint
-    return scenario_from_dict(data)
+    return data
 
 
 @pytest.fixture(scope="module")
@@ -122,3 +130,33 @@ def test_an_adjustment_past_the_speed_bounds_is_refused(planned):
     short = gap(horizon=20)
     p = plan_object(short)
     assert adjust("pause", short, p.phi, p.smoothed, p.robustness.value, failure(("block_north",), 9, 11)) is None
+
+
+@pytest.mark.slow
+def test_each_adjustment_is_recorded_printed_and_named_in_the_error(tmp_path, capsys):
+    """Three bases in their reach bands do not fit the 1.2 m gap, and the blocks close the workspace: the
+    adjustments are tried at the passage, each printed as it is made, then one clearance re-plan
+    (`max_replans` 1), which finds no way round; `mmtrack plan` exits 2 with the passage, its width, the
+    times and every re-plan. The time budget is raised so that a loaded machine does not end it first
+    (tests/test_plan_cli.py checks the budget)."""
+    path = tmp_path / "gap.yaml"
+    path.write_text(yaml.safe_dump(gap_data(1.2, 30, max_replans=1, fallback_formulation="none", time_budget_s=600)))
+    assert main(["plan", str(path), "--out", str(tmp_path / "plan")]) == 2
+    out, err = capsys.readouterr()
+    lines = [line for line in out.splitlines() if line.startswith("re-plan ")]
+    strategies = [re.match(r"re-plan \d+ \((\w+)", line).group(1) for line in lines]
+    assert strategies[-1] == "clearance" and len(strategies) >= 2
+    assert set(strategies[:-1]) <= {"offset", "pause", "slower"} and len(set(strategies[:-1])) == len(strategies) - 1
+    assert all("the passage between 'block_" in line and "(1.20 m wide)" in line for line in lines)
+    assert "the bases did not pass the passage between 'block_" in err and err.count("\n") == 1
+    assert err.startswith("mmtrack: error: obstacles: ")
+    assert err.endswith(f"(after {len(lines)} re-plans of the object)\n")
+    for line in lines:  # each change, as printed, among what was tried
+        assert line.split("): ", 1)[1].split(": ")[0] in err.split("re-plans: ")[1]
+    assert not (tmp_path / "plan").exists()
+
+
+def test_a_world_that_plans_first_time_has_no_replans():
+    s = gap(1.6, 30)
+    summary = json.loads(json.dumps(plan_offline(s).summary()))
+    assert summary["replans"] == []
