@@ -42,6 +42,7 @@ object: {size: [0.5, 0.5, 0.1], mass: 2.0, start: [-7.5, 6.5, 0.6], yaw_deg: 0}
 
 team:
   n_robots: 3              # 2 to 6
+  formation: ring          # ring: bearings 360/N apart; rows: two rows along the object's x (a beam, data/beam.yaml)
   formation_radius: 0.75   # base centre to object centre (m), nominal formation (rows: to the object's x-axis)
   formation_angle_deg: 0   # bearing of robot 0 in the object frame
   grasp_radius: 0.18       # grasp points on the top face, from the object centre (m)

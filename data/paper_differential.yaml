@@ -2,6 +2,9 @@
 # drives only along its heading, its tyres resist sideways motion (docs/physics.md, "The differential base"),
 # the footprint plans unicycles (footprint.holonomic false, derived from team.base.drive) and the IK keeps
 # each base's steps along its heading (ik.lateral_band, ik.yaw_band_deg).
+# Today this run FAILS (docs/physics.md, "The differential base"): it plans (the unicycle footprint, 33 s
+# loaded), but a base slips 0.44 m sideways within 1 s and touches triangle_left at t = 65 s, and the object
+# misses the later waypoints. It is shipped as the case to make work, not as a result.
 #
 # Format (every scenario file): lengths m, masses kg, times s, angles deg (fields *_deg).
 # Unknown keys are errors; omitted optional sections take the defaults documented in
@@ -75,7 +78,9 @@ task:
 # Stage parameters; every field is optional (defaults in mmtrack/config/scenario.py).
 maps2: {max_iterations: 4000, robustness_margin: 0.05, descent_margin: 0.3}   # descend 0.3 m inside each predicate: slack for tracking errors
 smoothing: {dt: 0.1, sigma: 10.0}
-footprint: {n_steps: 250}
+# The unicycle footprint takes ~25 s on an idle 2-core machine (benchmarks/footprint_scaling.py --unicycle,
+# docs/results.md), 80 s with other jobs on it: a budget beyond the default 90 s.
+footprint: {n_steps: 250, time_budget_s: 300}
 # lateral_band m per update, yaw_band_deg deg; collision_d_safe 0.1 m (default 0.05): a base that slips
 # sideways (up to team.base.lateral_slip_bound) cannot sidestep back, so the IK keeps it farther from obstacles.
 ik: {rate_hz: 10, max_iterations: 10, lateral_band: 0.002, yaw_band_deg: 20, collision_d_safe: 0.1}

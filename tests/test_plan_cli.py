@@ -122,7 +122,9 @@ def check_out_of_time(err: str, budget_s: float) -> None:
 def test_spent_time_budget_exits_2_naming_the_passage(tmp_path, capsys):
     start = time.perf_counter()
     assert main(["plan", str(narrow_wall_gap(tmp_path, 15)), "--out", str(tmp_path / "plan")]) == 2
-    assert time.perf_counter() - start < 15 + 30  # checked between attempts, SNOPT windows, march steps
+    # checked between attempts, SNOPT windows, march steps; then the message's static bound (at most
+    # passages.NEEDED_TIME_S, 25 s)
+    assert time.perf_counter() - start < 15 + 45
     check_out_of_time(capsys.readouterr().err, 15)
     assert not (tmp_path / "plan").exists()
 
