@@ -180,28 +180,26 @@ def fig_object_tracking(log: pd.DataFrame) -> plt.Figure:
     return fig
 
 
-def fig_base_tracking(log: pd.DataFrame, n: int) -> plt.Figure:
-    """The paper's 'base footprint tracking': |b_i - b_i,des| per robot."""
+def _per_robot(log: pd.DataFrame, n: int, column: str, scale: float, ylabel: str, title: str) -> plt.Figure:
+    """One line per robot of log[column.format(i=i)] times `scale` against t."""
     fig, ax = plt.subplots(figsize=(7, 3))
     for i in range(n):
-        ax.plot(log.t, 100 * log[f"base{i}_error_m"], label=f"robot {i}")
+        ax.plot(log.t, scale * log[column.format(i=i)], label=f"robot {i}")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("||b_i - b_i,des|| [cm]")
-    ax.set_title("Base footprint tracking")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.legend(fontsize=8)
     return fig
+
+
+def fig_base_tracking(log: pd.DataFrame, n: int) -> plt.Figure:
+    """The paper's 'base footprint tracking': |b_i - b_i,des| per robot."""
+    return _per_robot(log, n, "base{i}_error_m", 100, "||b_i - b_i,des|| [cm]", "Base footprint tracking")
 
 
 def fig_lateral_slip(log: pd.DataFrame, n: int) -> plt.Figure:
     """Differential bases: each base's sideways speed n_i . v_Bi (the tyres' slip, `judge.lateral_speeds`)."""
-    fig, ax = plt.subplots(figsize=(7, 3))
-    for i in range(n):
-        ax.plot(log.t, 1000 * log[f"base{i}_lateral_speed_m_s"], label=f"robot {i}")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("n_i . v_i [mm/s]")
-    ax.set_title("Differential bases: lateral slip")
-    ax.legend(fontsize=8)
-    return fig
+    return _per_robot(log, n, "base{i}_lateral_speed_m_s", 1000, "n_i . v_i [mm/s]", "Differential bases: lateral slip")
 
 
 def passage_times(scenario: Scenario, log: pd.DataFrame, near: float = 1.5, n_max: int = 6) -> list[float]:
