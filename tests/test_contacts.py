@@ -63,7 +63,7 @@ def test_a_contact_fails_the_run(bump_run, quick):
     fields = {f.name: None for f in dataclasses.fields(Execution)}
     clean = Execution(**fields | dict(interrupted=False, stl_robustness_executed=0.1, stl_conjuncts_executed={},
                                       min_obstacle_distance_m=0.05, min_self_distance_m=0.05,
-                                      contacts=type(record)().summary(), actuation={}))
+                                      contacts=type(record)().summary(), actuation={}, faults=[]))
     assert is_success(clean) == (True, [])
     ok, why = is_success(dataclasses.replace(clean, contacts=record.summary()))
     assert not ok and "contact" in why[0] and "robot0::base" in why[0]

@@ -147,7 +147,7 @@ def test_each_adjustment_is_recorded_printed_and_named_in_the_error(tmp_path, ca
     strategies = [re.match(r"re-plan \d+ \((\w+)", line).group(1) for line in lines]
     assert strategies[-1] == "clearance" and len(strategies) >= 2
     assert set(strategies[:-1]) <= {"offset", "pause", "slower"} and len(set(strategies[:-1])) == len(strategies) - 1
-    assert all("the passage between 'block_" in line and "(1.20 m wide)" in line for line in lines)
+    assert all("the passage between 'block_" in line and "(1.20 m wide; " in line for line in lines)
     assert "the bases did not pass the passage between 'block_" in err and err.count("\n") == 1
     assert err.startswith("mmtrack: error: obstacles: ")
     assert err.endswith(f"(after {len(lines)} re-plans of the object)\n")

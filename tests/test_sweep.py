@@ -107,7 +107,7 @@ def test_timed_out_cell_is_killed_and_recorded(tmp_path):
 
 
 @pytest.mark.parametrize("grid, message", [
-    ({"product": {"team.n_robots": [2, 5]}}, "grid.product.team.n_robots[1]: Input should be less than or equal to 4"),
+    ({"product": {"team.n_robots": [2, 7]}}, "grid.product.team.n_robots[1]: Input should be less than or equal to 6"),
     ({"product": {"team.n_robot": [2]}}, "grid.product.team.n_robot: unknown key"),
     ({"product": {"teamx.n_robots": [2]}}, "grid.product.teamx.n_robots: teamx: unknown key"),
     ({"product": {"ik.max_iterations": [10, "ten"]}},
@@ -126,7 +126,7 @@ def test_timed_out_cell_is_killed_and_recorded(tmp_path):
     ({}, "grid: no cells: give `product` (lists of values) and/or `cells`"),
     ({"prodcut": {"seed": [1]}}, "grid.prodcut: unknown key (a grid has run, timeout_s, product, cells)"),
     ({"cells": [{"seed": 1}, {"team.n_robots": 9}]},
-     "grid.cells[1].team.n_robots: Input should be less than or equal to 4"),
+     "grid.cells[1].team.n_robots: Input should be less than or equal to 6"),
     ({"cells": [{"seed": 1}, {"seed": 1}]}, "grid.cells[1]: the same cell as grid.cells[0] (seed=1-fde21282)"),
     ({"cells": [{}]}, "grid.cells[0]: must be a non-empty mapping of scenario paths to values, got dict {}"),
     ({"product": {"seed": [0]}, "run": {"until": 0}}, "grid.run.until: must be a positive number of seconds, got 0"),

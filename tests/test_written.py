@@ -59,7 +59,7 @@ def test_terms_follow_the_course_file(tmp_path, capsys):
     assert superellipse.count(BEGIN) == 1  # replaced, not appended again
     loop = next(c.source for c in nbformat.read(tmp_path / "notebooks" / "06_three_panda_simulation.ipynb",
                                                  as_version=4).cells if c.source.startswith("## Exercise: tune"))
-    assert "- **Limits**: 300 s" in loop and "**Hidden checks**: none" in loop  # its own timeout, above 60
+    assert "- **Limits**: 300 s" in loop and "grading adds 6 checks" in loop  # its own timeout; its hidden box
 
 
 def test_an_exercises_terms():
