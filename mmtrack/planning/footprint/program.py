@@ -70,13 +70,12 @@ def solve_window(pr: Problem, ks: int, ke: int, active: list[set[int]], b: np.nd
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(n, 2 * N, "b")
     _add_window_rows(prog, pr, ks, ke, active, b, x)
-    if not pr.params.holonomic:
-        k0, th_var = add_unicycle_rows(prog, pr, ks, ke, b, x, th)
-    prog.SetInitialGuess(x, b[ks: ke + 1].reshape(n, 2 * N))
     options = None
     if not pr.params.holonomic:
+        k0, th_var = add_unicycle_rows(prog, pr, ks, ke, b, x, th)
         options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", pr.params.unicycle_optimality_tolerance)
+    prog.SetInitialGuess(x, b[ks: ke + 1].reshape(n, 2 * N))
     t0 = time.perf_counter()
     res = SnoptSolver().Solve(prog, prog.initial_guess(), options)
     elapsed = time.perf_counter() - t0

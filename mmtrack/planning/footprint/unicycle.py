@@ -101,16 +101,16 @@ def add_unicycle_rows(prog: MathematicalProgram, pr: Problem, ks: int, ke: int, 
     theta[ke + 1] if ke < K) fixed as given in b (K+1, N, 2), th. Returns (first step of the headings,
     the heading variables)."""
     N, K = pr.N, pr.K
-    k0 = ks - 1 if ks == 1 else ks
+    k0 = 0 if ks == 1 else ks
     th_var = prog.NewContinuousVariables(ke - k0 + 1, N, "theta")
     prog.SetInitialGuess(th_var, th[k0: ke + 1])
     rows_b = {k: x[k - ks] for k in range(ks, ke + 1)}
     rows_th = {k: th_var[k - k0] for k in range(k0, ke + 1)}
     for k in (ks - 1, ke + 1):  # the fixed neighbours, as pinned variables (an evaluator takes variables only)
-        if 0 <= k <= K and k not in rows_th:
-            rows_b[k], rows_th[k] = _pinned(prog, b[k].ravel(), f"b{k}"), _pinned(prog, th[k], f"theta{k}")
-        elif 0 <= k <= K:
-            rows_b.setdefault(k, _pinned(prog, b[k].ravel(), f"b{k}"))  # b[0] with theta[0] free (12f)
+        if k <= K:
+            rows_b[k] = _pinned(prog, b[k].ravel(), f"b{k}")  # b[0] too (12f), its theta[0] free
+            if k not in rows_th:
+                rows_th[k] = _pinned(prog, th[k], f"theta{k}")
     dth = np.hstack([-np.eye(N), np.eye(N)])
     for k in range(ks, min(ke + 1, K) + 1):
         z = np.r_[rows_b[k - 1], rows_b[k], rows_th[k - 1], rows_th[k]]
