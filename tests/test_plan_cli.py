@@ -100,10 +100,13 @@ def narrow_wall_gap(tmp_path: Path, budget_s: float | None) -> Path:
 
 
 def check_gave_up(err: str) -> None:
-    """The one-line error of an unplannable world: the passage, its width, the width the team needs there
-    (the static bound, `mmtrack.planning.passages.narrowest_static`), the time, what was tried."""
-    passage = "the bases did not pass the passage between 'wall_north' and 'wall_south' (1.30 m wide; the team "
-    assert passage in err
+    """The one-line error of an unplannable world: the passage where the bases failed (or, where the time
+    ran out first, the narrowest gap on the object's path: on a slower machine the planner is not as far),
+    its width, the width the team needs there (the static bound, `mmtrack.planning.passages.narrowest_static`),
+    the time, what was tried."""
+    passage = "the passage between 'wall_north' and 'wall_south' (1.30 m wide; the team "
+    assert f"the bases did not pass {passage}" in err or (
+        f"before any formulation failed; the narrowest gap on the object's path is {passage}" in err)
     needed = float(re.search(r"needs at least ([\d.]+) m there to hold its object \(static bound\)\) at t = ",
                              err).group(1))
     assert 1.0 <= needed <= 1.6  # four bases, staggered: more than one base (0.7 m), less than two abreast + margins
@@ -138,3 +141,19 @@ def test_unplannable_world_fails_within_two_minutes(tmp_path, capsys):
     if "(after 3 re-plans of the object)" not in err:
         check_out_of_time(err, load_scenario(DATA / "wall_gap.yaml").footprint.time_budget_s)
     check_gave_up(err)
+
+
+def test_a_budget_spent_before_any_failure_names_the_narrowest_gap_ahead(tmp_path, capsys):
+    """Past the budget before any formulation failed, the error says where the planner stopped and the
+    narrowest gap the object's plan crosses, with the width the team needs there: not a passage "not passed"."""
+    path = tmp_path / "q.yaml"
+    path.write_text(Path(QUICK).read_text().replace("footprint: {n_steps: 40}",
+                                                    "footprint: {n_steps: 40, time_budget_s: 0.01}"))
+    assert main(["plan", str(path), "--out", str(tmp_path / "plan")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mmtrack: error: footprint.time_budget_s: no footprint plan within 0.01 s (")
+    assert "it ran out solving the bases at t = 0.5 s" in err and "did not pass" not in err
+    gap = re.search(r"before any formulation failed; the narrowest gap on the object's path is the passage between "
+                    r"'block_north' and 'block_south' \(1\.60 m wide; the team needs at least ([\d.]+) m there", err)
+    assert gap and 0.7 < float(gap.group(1)) < 1.6  # one base (0.7 m) .. the gap
+    assert err.count("\n") == 1 and not (tmp_path / "plan").exists()

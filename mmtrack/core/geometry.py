@@ -39,6 +39,27 @@ def closest_points(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return pair
 
 
+def gap_crossings(footprints: list[np.ndarray], p_xy: np.ndarray, t: np.ndarray,
+                  max_width: float) -> list[tuple[int, int, float, float]]:
+    """Each crossing by the path `p_xy` (T, 2; m) at times `t` (T,; s) of the segment between two polygons'
+    closest points, where they are less than `max_width` (m) apart but do not touch:
+    (i, j, width (m), time (s), interpolated along the crossing step), i < j indices into `footprints`."""
+    out = []
+    for i, a in enumerate(footprints):
+        for j in range(i + 1, len(footprints)):
+            qa, qb = closest_points(a, footprints[j])
+            width = float(np.linalg.norm(qb - qa))
+            if not 1e-9 < width < max_width:
+                continue
+            for k in range(len(p_xy) - 1):
+                if not segments_cross(p_xy[k], p_xy[k + 1], qa, qb):
+                    continue
+                u, r = qb - qa, p_xy[k:k + 2] - qa
+                d = np.abs(u[0] * r[:, 1] - u[1] * r[:, 0]) / width  # the two samples' distances to the gap's line
+                out.append((i, j, width, float(t[k] + (t[k + 1] - t[k]) * d[0] / max(d.sum(), 1e-12))))
+    return out
+
+
 def polygon_problem(vertices: np.ndarray) -> str | None:
     """Why `vertices` is not a simple convex polygon, or None when it is one (either orientation)."""
     v = np.asarray(vertices, float)

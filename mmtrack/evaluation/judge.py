@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from mmtrack.config.scenario import Scenario
-from mmtrack.core.geometry import closest_points, segments_cross
+from mmtrack.core.geometry import closest_points, gap_crossings
 from mmtrack.core.hold import held_values
 from mmtrack.model.formation import team_radius
 from mmtrack.model.proximity import Proximity
@@ -194,25 +194,15 @@ def passages(scenario: Scenario, log: pd.DataFrame, distances: DistanceSeries) -
     narrow = 2 * (team_radius(scenario) + team.base.radius)
     reach = team_radius(scenario) + team.base.radius + 0.5
     p, t = log[["object_x", "object_y"]].to_numpy(), log.t.to_numpy()
-    out = []
     obstacles = scenario.obstacles
-    for i, a in enumerate(obstacles):
-        for b in obstacles[i + 1:]:
-            qa, qb = closest_points(a.footprint, b.footprint)
-            width = float(np.linalg.norm(qb - qa))
-            if not 1e-9 < width < narrow:
-                continue
-            for k in range(len(p) - 1):
-                if not segments_cross(p[k], p[k + 1], qa, qb):
-                    continue
-                u, r = qb - qa, p[k:k + 2] - qa
-                d = np.abs(u[0] * r[:, 1] - u[1] * r[:, 0]) / width  # the two samples' distances to the gap's line
-                tc = float(t[k] + (t[k + 1] - t[k]) * d[0] / max(d.sum(), 1e-12))
-                near = np.linalg.norm(p - 0.5 * (qa + qb), axis=1) < reach
-                near &= np.abs(t - tc) < 60.0  # this visit, not a later one
-                j = int(np.flatnonzero(near)[np.argmin(distances.obstacle[near])])
-                out.append(Passage(f"{a.name} | {b.name}", width, tc, float(distances.obstacle[j]),
-                                   distances.obstacle_pair[j]))
+    out = []
+    for i, j, width, tc in gap_crossings([o.footprint for o in obstacles], p, t, narrow):
+        near = np.linalg.norm(p - 0.5 * np.add(*closest_points(obstacles[i].footprint, obstacles[j].footprint)),
+                              axis=1) < reach
+        near &= np.abs(t - tc) < 60.0  # this visit, not a later one
+        k = int(np.flatnonzero(near)[np.argmin(distances.obstacle[near])])
+        out.append(Passage(f"{obstacles[i].name} | {obstacles[j].name}", width, tc, float(distances.obstacle[k]),
+                           distances.obstacle_pair[k]))
     return sorted(out, key=lambda q: q.time_s)
 
 

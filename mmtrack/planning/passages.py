@@ -296,6 +296,7 @@ def width_needed(scenario: Scenario, a: Obstacle, b: Obstacle) -> str:
     """The width the team of `scenario` needs between obstacles `a` and `b`, in words (`narrowest_static`
     of `Passage.between` their footprints, as high as the lower one, to `NEEDED_TOLERANCE` within
     `NEEDED_TIME_S`; cached)."""
+    a, b = sorted((a, b), key=lambda o: o.name)  # the same bound whichever side the planner failed at
     passage = Passage.between(a.footprint, b.footprint, min(a.height, b.height), f"{a.name}-{b.name}")
     try:
         bound = narrowest_static(scenario, passage, tolerance=NEEDED_TOLERANCE, time_limit_s=NEEDED_TIME_S)

@@ -29,6 +29,7 @@ it into place only when everything succeeded, so an error never leaves a half-wr
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -37,9 +38,9 @@ from typing import Callable
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from mmtrack.config.scenario import Scenario
+from mmtrack.config.scenario import Obstacle, Scenario
 from mmtrack.core.atomic import atomic_dir, check_free
-from mmtrack.core.geometry import closest_points
+from mmtrack.core.geometry import closest_points, gap_crossings
 from mmtrack.planning.footprint import (
     FootprintInfeasible,
     FootprintPlan,
@@ -374,16 +375,36 @@ def passage_at(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> 
     _, t1, t2 = e.spans[0]
     if len(pair) == 1:
         return f"beside {pair[0]!r} at {time_span(np.array([t1, t2]))}"
-    obstacle, other = (next(o for o in scenario.obstacles if o.name == n) for n in pair)
+    obstacle, other = (next(o for o in scenario.obstacles if o.name == n) for n in sorted(pair))  # either side failing
+    return _gap_words(scenario, plan, obstacle, other, (t1, t2))
+
+
+def _gap_words(scenario: Scenario, plan: PlanResult, obstacle: Obstacle, other: Obstacle,
+               span: tuple[float, float]) -> str:
+    """The passage between two obstacles in words: their footprints' distance (m), the width the team needs
+    there, and the times (s) the object on `plan` is within the formation radius of the gap (else `span`)."""
     qa, qb = closest_points(obstacle.footprint, other.footprint)
     traj = plan.object_trajectory
     t = np.arange(traj.start_time(), traj.end_time(), 0.1)
     xy = sample_trajectory(traj, t)[:, :2]
     s = np.clip((xy - qa) @ (qb - qa) / max(float((qb - qa) @ (qb - qa)), 1e-12), 0.0, 1.0)
     near = t[np.linalg.norm(xy - (qa + s[:, None] * (qb - qa)), axis=1) <= scenario.team.formation_radius]
-    when = time_span(near if near.size else np.array([t1, t2]))
-    return (f"the passage between {pair[0]!r} and {pair[1]!r} ({np.linalg.norm(qb - qa):.2f} m wide; "
+    when = time_span(near if near.size else np.array(span))
+    return (f"the passage between {obstacle.name!r} and {other.name!r} ({np.linalg.norm(qb - qa):.2f} m wide; "
             f"{width_needed(scenario, obstacle, other)}) at {when}")
+
+
+def narrowest_gap(scenario: Scenario, plan: PlanResult) -> str | None:
+    """The narrowest gap between two obstacles that the object on `plan` crosses, in words (`_gap_words`);
+    None where it crosses none."""
+    traj = plan.object_trajectory
+    t = np.arange(traj.start_time(), traj.end_time(), 0.1)
+    crossings = gap_crossings([o.footprint for o in scenario.obstacles], sample_trajectory(traj, t)[:, :2], t,
+                              math.inf)
+    if not crossings:
+        return None
+    i, j, _, tc = min(crossings, key=lambda c: c[2])
+    return _gap_words(scenario, plan, scenario.obstacles[i], scenario.obstacles[j], (tc, tc))
 
 
 def _tried(scenario: Scenario, replans: list[dict]) -> str:
@@ -401,7 +422,15 @@ def _out_of_time(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible, r
                  started: float) -> FootprintInfeasible:
     """The error once `footprint.time_budget_s` is spent: the passage of the last failure `e` on the object
     plan `plan`, the time spent (perf_counter `started`, s) and what was tried."""
+    spent = time.perf_counter() - started
+    if isinstance(e, FootprintTimeout) and not e.failed:
+        near = f" near {', '.join(map(repr, e.obstacles))}" if e.obstacles else ""
+        where = f"it ran out solving the bases at {time_span(np.array(e.times))}{near}, before any formulation failed"
+        gap = narrowest_gap(scenario, plan)
+        where += f"; the narrowest gap on the object's path is {gap}" if gap else ""
+    else:
+        where = f"the bases did not pass {passage_at(scenario, plan, e)}"
     return FootprintInfeasible(
         "footprint.time_budget_s", f"no footprint plan within {scenario.footprint.time_budget_s:g} s "
-        f"({time.perf_counter() - started:.0f} s spent): the bases did not pass {passage_at(scenario, plan, e)}; "
-        f"tried {_tried(scenario, replans)}", e.obstacles, e.times, e.spans, tuple(replans))
+        f"({spent:.0f} s spent): {where}; tried {_tried(scenario, replans)}",
+        e.obstacles, e.times, e.spans, tuple(replans))

@@ -28,4 +28,9 @@ class FootprintInfeasible(ScenarioError):
 
 
 class FootprintTimeout(FootprintInfeasible):
-    """`footprint.time_budget_s` spent while solving; names the obstacles near the window it stopped at."""
+    """`footprint.time_budget_s` spent while solving; names the obstacles near the window it stopped at, or
+    (`failed`) where the first formulation failed before the fallback ran out of time."""
+
+    def __init__(self, *args, failed: bool = False, **kwargs):
+        self.failed = failed
+        super().__init__(*args, **kwargs)

@@ -23,7 +23,7 @@ from mmtrack.planning.footprint.problem import Problem, build_problem
 from mmtrack.planning.footprint.result import FootprintPlan, FootprintReport
 from mmtrack.planning.footprint.solve import Solution, solve
 from mmtrack.planning.footprint.unicycle import motion_headings, path_headings, unicycle_residual
-from mmtrack.planning.footprint.violations import diagnose
+from mmtrack.planning.footprint.violations import diagnose, timed_out_after
 from mmtrack.planning.footprint.warm_start import carried_formation, march
 
 # Knots of the second plan where the first one's segments cut an obstacle, as a multiple of the first's
@@ -43,7 +43,8 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial, deadline: flo
     (`mmtrack.planning.footprint.warm_start.march`). Where `footprint.formulation` has no solution
     (unless found before solving, which holds for every formulation), `footprint.fallback_formulation`
     is tried on the same p_WO; the plan names the one that produced it (`formulation`, `fallback_reason`).
-    Past `deadline` (perf_counter, s) it stops between SNOPT windows (FootprintTimeout).
+    Past `deadline` (perf_counter, s) it stops between SNOPT windows (FootprintTimeout; spent in the
+    fallback, it names where the first formulation failed).
     """
     t_start = time.perf_counter()
     fallback = scenario.footprint.fallback_formulation
@@ -57,8 +58,8 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial, deadline: flo
         other = replace(scenario, footprint=replace(scenario.footprint, formulation=fallback))
         try:
             plan = replace(_plan_refined(other, p_WO, deadline), fallback_reason=str(e))
-        except FootprintTimeout:
-            raise
+        except FootprintTimeout as f:
+            raise timed_out_after(e, f) from None
         except FootprintInfeasible as f:  # the fallback's obstacles and times, for the object's re-plan
             raise FootprintInfeasible(f.field, f"{e.reason}; formulation {fallback}: {f.reason}", f.obstacles,
                                       f.times, f.spans, kind=f.kind) from None

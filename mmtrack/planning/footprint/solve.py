@@ -7,9 +7,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mmtrack.planning.footprint.errors import FootprintTimeout
 from mmtrack.planning.footprint.problem import Problem, near_obstacles
 from mmtrack.planning.footprint.program import solve_window
-from mmtrack.planning.footprint.violations import TOL, out_of_time, violations
+from mmtrack.planning.footprint.violations import TOL, diagnose, out_of_time, timed_out_after, violations
 from mmtrack.planning.footprint.windows import windows
 
 # Solves of all windows: the first, then up to two more, each after adding the obstacle rows the last
@@ -64,12 +65,19 @@ def _round(pr: Problem, active: list[set[int]], b_warm: np.ndarray, th: np.ndarr
 def solve(pr: Problem, b_warm: np.ndarray, th: np.ndarray, deadline: float | None = None) -> Solution:
     """SNOPT on every window from the warm start b_warm (K+1, N, 2), th (K+1, N); obstacle rows first
     left out as out of reach are added and the windows solved again (`_ROUNDS`); raises FootprintTimeout
-    at a window that starts past `deadline` (perf_counter, s)."""
+    at a window that starts past `deadline` (perf_counter, s), in a later round naming where the last
+    round's bases failed."""
     active = [set(near_obstacles(pr, k)) for k in range(pr.K + 1)]
     active[0] = set()
     solves = 0
+    sol = None
     for _ in range(_ROUNDS):
-        sol = _round(pr, active, b_warm, th, deadline)
+        try:
+            sol = _round(pr, active, b_warm, th, deadline)
+        except FootprintTimeout as e:
+            if sol is None:
+                raise
+            raise timed_out_after(diagnose(pr, sol.b, sol.th, sol.failed or sol.status), e) from None
         solves += sol.solves
         v = sol.violations
         missing = {(int(k), int(ell)) for k, _, ell in zip(*np.nonzero(v["obstacle"] > TOL)) if ell not in active[k]}

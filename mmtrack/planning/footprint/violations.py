@@ -108,3 +108,11 @@ def out_of_time(pr: Problem, ks: int, ke: int, deadline: float | None) -> Footpr
     return FootprintTimeout("footprint.time_budget_s", f"time budget of {pr.params.time_budget_s:g} s spent "
                             f"before the bases were solved at {time_span(pr.t[ks: ke + 1])}{near}", names,
                             (float(pr.t[ks]), float(pr.t[ke])))
+
+
+def timed_out_after(failure: FootprintInfeasible, timeout: FootprintTimeout) -> FootprintTimeout:
+    """`timeout` after an attempt that ended in `failure` (a fallback formulation, or a later round of
+    windows): the time budget's error with the failure's reason, obstacles and times, which is where the
+    bases did not pass."""
+    return FootprintTimeout(timeout.field, f"{failure.reason}; then {timeout.reason}", failure.obstacles,
+                            failure.times, failure.spans, kind=failure.kind, failed=True)
