@@ -4,7 +4,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -123,20 +122,18 @@ def check_out_of_time(err: str, budget_s: float) -> None:
 
 
 def test_spent_time_budget_exits_2_naming_the_passage(tmp_path, capsys):
-    start = time.perf_counter()
+    # how long past the budget it takes (checks between attempts, SNOPT windows, march steps; then the
+    # message's static bound): benchmarks/time_budget.py
     assert main(["plan", str(narrow_wall_gap(tmp_path, 15)), "--out", str(tmp_path / "plan")]) == 2
-    # checked between attempts, SNOPT windows, march steps; then the message's static bound (at most
-    # passages.NEEDED_TIME_S, 25 s)
-    assert time.perf_counter() - start < 15 + 45
-    check_out_of_time(capsys.readouterr().err, 15)
+    err = capsys.readouterr().err
+    check_out_of_time(err, 15)
+    assert int(re.search(r"\((\d+) s spent\)", err).group(1)) >= 15
     assert not (tmp_path / "plan").exists()
 
 
 @pytest.mark.slow
-def test_unplannable_world_fails_within_two_minutes(tmp_path, capsys):
-    start = time.perf_counter()
+def test_unplannable_world_with_the_default_budget_exits_2_naming_the_passage(tmp_path, capsys):
     assert main(["plan", str(narrow_wall_gap(tmp_path, None)), "--out", str(tmp_path / "plan")]) == 2
-    assert time.perf_counter() - start < 120
     err = capsys.readouterr().err  # the time budget, or the re-plans (max_replans), spent first
     if "(after 3 re-plans of the object)" not in err:
         check_out_of_time(err, load_scenario(DATA / "wall_gap.yaml").footprint.time_budget_s)
