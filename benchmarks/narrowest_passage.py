@@ -7,15 +7,16 @@ For each team size N, passage shape (`square`: a slot through a barrier 1 m thic
 `trapezoid`) and formulation (`default`: the scenario's defaults, the reach band with the paper's
 formulation as fallback; `paper`: the paper's formulation alone), the world is data/wall_gap.yaml's
 task (the object from x = -3 m to x = +3 m at 0.6 m in 30 s, clearance >= 0.25 m) through one barrier
-across the whole workspace with the passage at y = 0. The bound is `narrowest_static` for the team and
-the passage. The pipeline's narrowest width is bisected: first 1.15 x bound (the target); passed, the
-bisection runs between the bound and it; failed, the width grows by 15 % of the bound until it
-passes (at most `--widest` x bound). A width passes when `plan_offline` plans it and the closed loop
-(`run_job`, no Meshcat) succeeds. `--short` tries N = 2, the slot, the default formulation and the
-target width only.
+across the whole workspace with the passage at y = 0. The bound is `narrowest_traversal` for the team
+and the passage (every base and the object cross the narrowest section); `narrowest_static` (the
+object's centre on it, the bases anywhere) is printed beside it. The pipeline's narrowest width is
+bisected: first 1.15 x bound (the target); passed, the bisection runs between the bound and it; failed,
+the width grows by 15 % of the bound until it passes (at most `--widest` x bound). A width passes when
+`plan_offline` plans it and the closed loop (`run_job`, no Meshcat) succeeds. `--short` tries N = 2, the
+slot, the default formulation and the target width only.
 
-Prints one row per (N, shape, formulation): the bound, the narrowest width passed, their ratio, the
-widths tried; DIR gets `trials.csv` (every width tried: outcome, reason, times) and, with --figure,
+Prints one row per (N, shape, formulation): both bounds, the narrowest width passed, its ratio to each,
+the widths tried; DIR gets `trials.csv` (every width tried: outcome, reason, times) and, with --figure,
 success against width / bound.
 """
 from __future__ import annotations
@@ -29,7 +30,7 @@ from world_suite import markdown  # this folder is the script's sys.path[0]
 
 from mmtrack.app.run import run_job
 from mmtrack.config.scenario import read_yaml, scenario_from_dict
-from mmtrack.planning.passages import narrowest_static, piece_vertices
+from mmtrack.planning.passages import narrowest_static, narrowest_traversal, piece_vertices
 from mmtrack.planning.plan import plan_offline
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -108,7 +109,7 @@ def figure(df: pd.DataFrame, path: Path) -> None:
     ax.axvline(1.0, color="k", lw=1)
     ax.axvline(TARGET, color="k", ls="--", lw=1)
     ax.set_yticks(range(len(keys)), [f"N={n} {s} {f}" for n, s, f in keys])
-    ax.set_xlabel("passage width / static bound (o passed, x failed; dashed: target 1.15)")
+    ax.set_xlabel("passage width / traversal bound (o passed, x failed; dashed: target 1.15)")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
@@ -130,12 +131,14 @@ def main() -> None:
     rows, trials = [], []
     for n, shape, formulation in cases:
         scenario = scenario_from_dict(passage_world(n, shape, 1.0, formulation))
-        bound = narrowest_static(scenario, shape)
+        static, bound = narrowest_static(scenario, shape), narrowest_traversal(scenario, shape)
         passed, tried = narrowest_passed(n, shape, formulation, bound.width, a.out, a.tolerance, a.widest, a.short)
-        trials += [t | {"bound_m": bound.width} for t in tried]
-        rows.append({"N": n, "shape": shape, "formulation": formulation, "bound_m": round(bound.width, 3),
-                     "bound_s": round(bound.seconds, 1), "narrowest_passed_m": passed and round(passed, 3),
-                     "ratio": passed and round(passed / bound.width, 3), "widths_tried": len(tried)})
+        trials += [t | {"bound_m": bound.width, "static_m": static.width} for t in tried]
+        rows.append({"N": n, "shape": shape, "formulation": formulation, "static_m": round(static.width, 3),
+                     "bound_m": round(bound.width, 3), "bound_s": round(bound.seconds, 1),
+                     "narrowest_passed_m": passed and round(passed, 3),
+                     "ratio": passed and round(passed / bound.width, 3),
+                     "ratio_static": passed and round(passed / static.width, 3), "widths_tried": len(tried)})
         print(pd.DataFrame(rows[-1:]).to_string(index=False), flush=True)
     df = pd.DataFrame(trials)
     df.to_csv(a.out / "trials.csv", index=False)

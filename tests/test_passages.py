@@ -7,7 +7,7 @@ import pytest
 
 from mmtrack.config.notebook import scenario_path
 from mmtrack.config.scenario import read_yaml, scenario_with
-from mmtrack.planning.passages import Passage, narrowest_static
+from mmtrack.planning.passages import Passage, narrowest_static, narrowest_traversal
 
 
 def two_robots(**values):
@@ -26,6 +26,23 @@ def test_slot_for_two_robots_is_a_base_and_its_margins(margin):
     assert b.infeasible <= b.width <= b.infeasible + 0.01
     assert abs(b.width - hand) <= 0.01, (b.width, hand)
     assert b.complete and b.stations == 3
+
+
+@pytest.mark.parametrize("shape", ["triangle", "trapezoid"])
+def test_a_thin_tip_binds_statically_below_a_base_but_every_base_must_cross_it(shape):
+    """Statically two robots hold the object across a triangle's tip or a trapezoid's short side with their
+    bases before and after it: only the object (0.4 m) and its margins bind, 0.50 m. Carried across, each
+    base's disc crosses the narrowest section too: the traversal bound is a base and its margins, 2 (r +
+    margin) = 0.70 m, held by a base (not the object), the object's centre off the section."""
+    s = two_robots()
+    static = narrowest_static(s, shape)
+    hand = 2 * (s.team.base.radius + s.footprint.obstacle_margin)
+    assert static.base is None and static.width < hand - 0.1
+    assert abs(static.width - (s.object.size[1] + 2 * s.footprint.obstacle_margin)) <= 0.01
+    traversal = narrowest_traversal(s, shape)
+    assert traversal.base in (0, 1) and abs(traversal.width - hand) <= 0.01, (traversal.width, hand)
+    assert abs(traversal.station) > 0.3  # the object's centre a base's reach from the section
+    assert traversal.infeasible <= traversal.width <= traversal.infeasible + 0.01
 
 
 def test_wider_bases_need_a_wider_slot():

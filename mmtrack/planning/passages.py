@@ -158,6 +158,7 @@ class StaticBound:
     seconds: float = 0.0  # wall time
     complete: bool = True  # every station done (False: `time_limit_s` ran out)
     stations: int = 0  # stations done
+    base: int | None = None  # the robot whose base centre was held on the narrowest section (None: the object's)
 
 
     def walls(self) -> tuple[np.ndarray, np.ndarray]:
@@ -270,10 +271,12 @@ _SNOPT.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 0.1 * FEASIBIL
 
 
 def narrowest_static(scenario: Scenario, passage: Passage | str, *, margin: float | None = None,
-                     tolerance: float = 0.01, time_limit_s: float | None = None) -> StaticBound:
+                     tolerance: float = 0.01, time_limit_s: float | None = None,
+                     base: int | None = None) -> StaticBound:
     """The narrowest width (m) of `passage` (a `Passage`, or a `PASSAGE_SHAPES` name for
     `Passage.canonical`) through which the team of `scenario` can hold its object in a static
-    configuration (see the module's docstring: conditions, assumptions, method), to `tolerance` (m).
+    configuration (see the module's docstring: conditions, assumptions, method), to `tolerance` (m),
+    with the object's centre on the narrowest section, or (`base`, a robot's index) that robot's base centre.
     `margin` (m): every collision geometry's clearance, default `scenario.footprint.obstacle_margin`.
     `time_limit_s`: past it (checked between solves) the bound of the stations done so far
     (`StaticBound.complete` False; its width inf if none is). Computed once per team, object, passage,
@@ -282,14 +285,26 @@ def narrowest_static(scenario: Scenario, passage: Passage | str, *, margin: floa
     p = Passage.canonical(passage) if isinstance(passage, str) else passage
     m = scenario.footprint.obstacle_margin if margin is None else float(margin)
     key = (repr(scenario.team), repr(scenario.object), p.lower.tobytes(), p.upper.tobytes(), p.height, p.yaw_WP,
-           m, tolerance)
+           m, tolerance, base)
     if key in _CACHE:
         return _CACHE[key]
     clearance = min(m, CLEARANCE)
-    bound = _narrowest(_Solves(_BoundPlant(scenario, p, m - clearance), clearance, time_limit_s), tolerance)
+    bound = _narrowest(_Solves(_BoundPlant(scenario, p, m - clearance), clearance, time_limit_s, base), tolerance)
     if bound.complete:
         _CACHE[key] = bound
     return bound
+
+
+def narrowest_traversal(scenario: Scenario, passage: Passage | str, *, margin: float | None = None,
+                        tolerance: float = 0.01) -> StaticBound:
+    """The narrowest width (m) at which the team can carry its object across `passage`, as far as statics
+    tell: where the object and every robot's base must each cross the narrowest section (the pieces span
+    the workspace: nothing goes round them), the largest of `narrowest_static` with the object's centre
+    and with each base centre on it (arguments as there). A tighter lower bound for any motion than
+    `narrowest_static` alone (which lets the bases stand before and after a thin tip: a base's disc
+    must pass it too); the result's `base` names the binding robot (None: the object)."""
+    return max((narrowest_static(scenario, passage, margin=margin, tolerance=tolerance, base=b)
+                for b in (None, *range(scenario.team.n_robots))), key=lambda bound: bound.width)
 
 
 def width_needed(scenario: Scenario, a: Obstacle, b: Obstacle) -> str:
@@ -313,10 +328,11 @@ class _OutOfTime(Exception):
 
 
 class _Solves:
-    """The feasibility program of `bp` with `clearance`, counted and timed: raises _OutOfTime past the limit."""
+    """The feasibility program of `bp` with `clearance` (and `base`'s centre at the station, if not None),
+    counted and timed: raises _OutOfTime past the limit."""
 
-    def __init__(self, bp: _BoundPlant, clearance: float, time_limit_s: float | None):
-        self.bp, self.clearance, self.count = bp, clearance, 0
+    def __init__(self, bp: _BoundPlant, clearance: float, time_limit_s: float | None, base: int | None = None):
+        self.bp, self.clearance, self.count, self.base = bp, clearance, 0, base
         self.started = time.perf_counter()
         self.deadline = math.inf if time_limit_s is None else self.started + time_limit_s
 
@@ -326,7 +342,7 @@ class _Solves:
             if time.perf_counter() > self.deadline:
                 raise _OutOfTime
             self.count += 1
-            ok, q_w = _solve(self.bp, station, width, self.clearance, start)
+            ok, q_w = _solve(self.bp, station, width, self.clearance, start, self.base)
             if ok:
                 return ok, q_w
         return False, q
@@ -353,8 +369,10 @@ def _narrowest(solve: _Solves, tolerance: float) -> StaticBound:
     width, infeasible, q, station = best
     bp = solve.bp
     offset, q_team = (math.nan, None) if q is None else (float(-q[bp.joints[1]]), q[np.concatenate(bp.robot_q)])
+    if q is not None:
+        station = float(-q[bp.joints[0]])  # the object's centre (where a base was pinned, where it came to)
     return StaticBound(width, infeasible, station, q_team, offset, bp.passage, solve.count,
-                       time.perf_counter() - solve.started, done == len(stations), done)
+                       time.perf_counter() - solve.started, done == len(stations), done, solve.base)
 
 
 def _carry(solve: _Solves, q: np.ndarray, start: float, station: float, width: float) -> np.ndarray | None:
@@ -375,7 +393,7 @@ def _narrowest_at(solve: _Solves, station: float, tolerance: float,
     passes through)."""
     bp = solve.bp
     best = (math.inf, math.inf, None)
-    for guess in _guesses(bp, station, solve.clearance + bp.growth):
+    for guess in _guesses(bp, station, solve.clearance + bp.growth, solve.base):
         w_ok, w_fail, q = math.inf, 0.0, guess
         w = max(float(guess[bp.joints[2]]), floor)
         while w >= floor:
@@ -402,18 +420,22 @@ def _narrowest_at(solve: _Solves, station: float, tolerance: float,
 
 
 def _solve(bp: _BoundPlant, station: float, width: float, clearance: float,
-           guess: np.ndarray) -> tuple[bool, np.ndarray]:
-    """The feasibility program at `station` (x in P of the object's centre) and `width` (m), from `guess`
-    (plant q): (every constraint met, q)."""
+           guess: np.ndarray, base: int | None = None) -> tuple[bool, np.ndarray]:
+    """The feasibility program at `station` (x in P of the object's centre, or of robot `base`'s base
+    centre with the object anywhere along P's x) and `width` (m), from `guess` (plant q): (every
+    constraint met, q)."""
     plant = bp.plant
     ik = InverseKinematics(plant, bp.context, with_joint_limits=False)
     q, prog = ik.q(), ik.prog()
     js, jo, jw = bp.joints
     lo, hi = bp.lo.copy(), bp.hi.copy()
-    lo[js] = hi[js] = -station
+    lo[js], hi[js] = (-station, -station) if base is None else (-W_MAX, W_MAX)
     lo[jo], hi[jo] = -width, 0.0  # the object's centre inside the gap
     lo[jw] = hi[jw] = width
     prog.AddBoundingBoxConstraint(lo, hi, q)
+    if base is not None:  # the base's x in P: its world x less the pieces' (the object is at the origin)
+        prog.AddLinearEqualityConstraint(np.array([[1.0, -1.0]]), np.array([station]),
+                                         [q[bp.robot_q[base][0]], q[js]])
     for E, X_PG in zip(bp.E, bp.X_PG):
         p = X_PG.translation()
         ik.AddPositionConstraint(E, [0, 0, 0], plant.world_frame(), p, p)
@@ -437,11 +459,11 @@ def _single_file(g: np.ndarray, fore: np.ndarray, radius: float) -> np.ndarray:
     return b
 
 
-def _guesses(bp: _BoundPlant, station: float, margin: float) -> list[np.ndarray]:
+def _guesses(bp: _BoundPlant, station: float, margin: float, base: int | None = None) -> list[np.ndarray]:
     """Initial configurations (plant q): the nominal formation, then the team in single file along P's x
-    (`_single_file`: the foremost grasp's robot fore, the others aft; and the N // 2 foremost fore); the
-    gap leaves every
-    base `GUESS_ROOM` beyond its margin."""
+    (`_single_file`: the foremost grasp's robot fore, the others aft; and the N // 2 foremost fore), the
+    object's centre at `station` in P (or robot `base`'s base centre); the gap leaves every base
+    `GUESS_ROOM` beyond its margin."""
     s = bp.scenario
     yaw_O = math.radians(s.object.yaw_deg) - bp.passage.yaw_WP
     g = np.array([X.translation()[:2] for X in bp.X_PG])
@@ -453,9 +475,9 @@ def _guesses(bp: _BoundPlant, station: float, margin: float) -> list[np.ndarray]
         q = bp.plant.GetDefaultPositions().copy()
         for i, rq in enumerate(bp.robot_q):
             face = math.atan2(g[i, 1] - b[i, 1], g[i, 0] - b[i, 0])
-            q[rq] = np.r_[b[i] + [station, 0.0], face, Q_READY]
+            q[rq] = np.r_[b[i], face, Q_READY]
         js, jo, jw = bp.joints
         half = float(np.abs(b[:, 1]).max()) + s.team.base.radius + margin + GUESS_ROOM
-        q[js], q[jo], q[jw] = -station, -half, 2 * half
+        q[js], q[jo], q[jw] = -(station if base is None else station - b[base, 0]), -half, 2 * half
         out.append(q)
     return out
