@@ -11,13 +11,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from mmtrack.config.scenario import ScenarioError, scenario_with
+from mmtrack.core.unicycle import lateral_unit
 from mmtrack.evaluation import judge
 from mmtrack.model.initial import initial_configuration
 from mmtrack.online.ik import OnlineIK, run_references, straight_references
 from mmtrack.planning.references import PlanSamples
 from mmtrack.sim.control import drive_forces
 from mmtrack.sim.station import make_station
-from mmtrack.sim.tyres import TyreForces, lateral_unit, tyre_forces
+from mmtrack.sim.tyres import TyreForces, tyre_forces
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 STEP = 0.05  # m: the lateral step of a base's reference

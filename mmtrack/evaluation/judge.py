@@ -19,13 +19,13 @@ import pandas as pd
 from mmtrack.config.scenario import Scenario
 from mmtrack.core.geometry import closest_points, gap_crossings
 from mmtrack.core.hold import held_values
+from mmtrack.core.unicycle import lateral_unit
 from mmtrack.model.formation import team_radius
 from mmtrack.model.proximity import Proximity
 from mmtrack.model.team import Team
 from mmtrack.planning.references import PlanSamples
 from mmtrack.sim.closed_loop import ClosedLoopResult, Fault
 from mmtrack.sim.station import Station
-from mmtrack.sim.tyres import lateral_unit
 from mmtrack.task import stl
 from mmtrack.task.spec import task_formula
 

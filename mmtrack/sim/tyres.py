@@ -15,12 +15,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+from mmtrack.core.unicycle import lateral_unit
 from mmtrack.model.team import Team
-
-
-def lateral_unit(yaw: np.ndarray) -> np.ndarray:
-    """n (..., 2): the lateral unit vector of bases at heading `yaw` (...,) rad, world frame."""
-    return np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1)
 
 
 def tyre_forces(v_B: np.ndarray, yaw: np.ndarray, c: float) -> np.ndarray:

@@ -17,6 +17,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from mmtrack.core.evaluators import drake_evaluator
+from mmtrack.core.unicycle import lateral_step, lateral_unit
 from mmtrack.planning.footprint.problem import Problem
 
 # m per step below which a path counts as standing still: its heading is undefined there and the warm
@@ -59,10 +60,8 @@ def motion_headings(pr: Problem) -> np.ndarray:
 
 
 def unicycle_residual(b: np.ndarray, th: np.ndarray) -> np.ndarray:
-    """Lateral displacement (K, N) m of each step relative to the mid-step heading."""
-    db = np.diff(b, axis=0)
-    psi = 0.5 * (th[1:] + th[:-1])
-    return np.sin(psi) * db[..., 0] - np.cos(psi) * db[..., 1]
+    """Lateral displacement (K, N) m of each step relative to the mid-step heading (`lateral_step`)."""
+    return lateral_step(np.diff(b, axis=0), 0.5 * (th[1:] + th[:-1]))[0]
 
 
 def _unicycle_rows(N: int):
@@ -71,15 +70,14 @@ def _unicycle_rows(N: int):
     def fun(z):
         b0, b1 = z[: 2 * N].reshape(N, 2), z[2 * N: 4 * N].reshape(N, 2)
         th0, th1 = z[4 * N: 5 * N], z[5 * N:]
-        db, psi = b1 - b0, 0.5 * (th0 + th1)
-        sn, cs = np.sin(psi), np.cos(psi)
-        e = sn * db[:, 0] - cs * db[:, 1]
+        psi = 0.5 * (th0 + th1)
+        e, de_dpsi = lateral_step(b1 - b0, psi)
+        n = lateral_unit(psi)
         J = np.zeros((N, 6 * N))
         i = np.arange(N)
-        J[i, 2 * i], J[i, 2 * i + 1] = -sn, cs
-        J[i, 2 * N + 2 * i], J[i, 2 * N + 2 * i + 1] = sn, -cs
-        de = 0.5 * (cs * db[:, 0] + sn * db[:, 1])
-        J[i, 4 * N + i], J[i, 5 * N + i] = de, de
+        J[i, 2 * i], J[i, 2 * i + 1] = -n[:, 0], -n[:, 1]
+        J[i, 2 * N + 2 * i], J[i, 2 * N + 2 * i + 1] = n[:, 0], n[:, 1]
+        J[i, 4 * N + i], J[i, 5 * N + i] = 0.5 * de_dpsi, 0.5 * de_dpsi
         return e, J
 
     return drake_evaluator(fun)

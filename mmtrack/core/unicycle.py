@@ -1,0 +1,18 @@
+"""A unicycle's sideways step, shared by the footprint planner's nonholonomic rows (eq. 12's equality
+constraint), the IK's band on differential bases and the tyres: world frame, headings psi (rad) from +x."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def lateral_unit(psi: np.ndarray) -> np.ndarray:
+    """n (..., 2) = (-sin psi, cos psi): the lateral unit vector at heading psi (...,) rad."""
+    return np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
+
+
+def lateral_step(db: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sideways part e = n(psi) . db (...,) m of steps db (..., 2) m at headings psi (...,) rad, and
+    de/dpsi (...,) m/rad; de/d(db) is n(psi) (`lateral_unit`). A unicycle's step along its mid-step heading
+    has e = 0."""
+    sn, cs = np.sin(psi), np.cos(psi)
+    return -sn * db[..., 0] + cs * db[..., 1], -(cs * db[..., 0] + sn * db[..., 1])
