@@ -76,13 +76,11 @@ def test_limits_actuators_and_inertias():
 
 
 def test_ready_posture_tcp_points_down():
-    from mmtrack.model.grasp import R_BE_READY
-
     plant, model = fixed_panda()
     ctx = plant.CreateDefaultContext()
-    plant.SetPositions(ctx, panda.Q_READY)
+    plant.SetPositions(ctx, panda.PANDA.ready())
     X = plant.GetFrameByName("panda_hand_tcp", model).CalcPoseInWorld(ctx)
-    np.testing.assert_allclose(X.rotation().matrix(), R_BE_READY.matrix(), atol=1e-9)
+    np.testing.assert_allclose(X.rotation().matrix(), panda.PANDA.R_L0E.matrix(), atol=1e-9)
     np.testing.assert_allclose(
         X.translation() - plant.GetFrameByName("panda_hand", model).CalcPoseInWorld(ctx).translation(),
         [0, 0, -panda.p_HE[2]],

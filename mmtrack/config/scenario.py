@@ -43,6 +43,8 @@ _STRICT = FIELDS_CONFIG
 # The reference it was checked against (benchmarks/physics_speed.py): Drake's explicit bushing at 1 ms.
 DEFAULT_TIME_STEP = 1.0e-2  # s
 REFERENCE_PHYSICS = {"team.grasp_model": "bushing", "simulation.plant.time_step": 1.0e-3}
+# The arm models `team.arm` may name: the keys of mmtrack.model.arms.ARMS (tests/test_arms.py checks).
+ARM_NAMES = ("panda",)
 
 
 @dataclass(config=_STRICT)
@@ -163,6 +165,9 @@ class TeamSpec:
     """
 
     n_robots: int = Field(ge=2, le=6)
+    # Every robot's arm: a model of mmtrack.model.arms (its file, joints, limits, postures, grasp frames,
+    # collision groups).
+    arm: str = "panda"
     formation: Literal["ring", "rows"] = "ring"
     formation_radius: float = Field(default=0.8, gt=0)
     formation_angle_deg: float = 0.0
@@ -171,6 +176,12 @@ class TeamSpec:
     base: BaseSpec = field(default_factory=BaseSpec)
     grasp_model: Literal["implicit_bushing", "bushing", "weld"] = "implicit_bushing"
     bushing: BushingSpec = field(default_factory=BushingSpec)
+
+    @model_validator(mode="after")
+    def _known_arm(self):
+        if self.arm not in ARM_NAMES:
+            raise ValueError(f"arm: unknown arm {self.arm!r}; known: {', '.join(ARM_NAMES)}")
+        return self
 
 
 @dataclass(config=_STRICT)
@@ -334,8 +345,8 @@ class IKParams:
 class ControllerParams:
     """Joint PD + gravity compensation, eq_passage:control (paper Section 3.4).
 
-    Gains per joint group: base (x, y, yaw) and arm (7 joints). Units N/m, N*s/m for the
-    prismatic base joints, N*m/rad, N*m*s/rad for the revolute joints.
+    Gains per joint group: base (x, y, yaw) and arm (one per joint of `team.arm`). Units N/m, N*s/m for
+    the prismatic base joints, N*m/rad, N*m*s/rad for the revolute joints.
     """
 
     # The law has no velocity feed-forward, so a base moving at v lags by about (kv/kp) v:
@@ -344,9 +355,9 @@ class ControllerParams:
     kv_base: tuple[float, float, float] = (2400.0, 2400.0, 600.0)
     # Stiff enough that the object's weight, which the law does not compensate, sags it by
     # under 1 mm; the wrist damping stays below the explicit-step stability limit at 1 ms.
-    kp_arm: tuple[float, float, float, float, float, float, float] = (6000.0, 6000.0, 6000.0, 6000.0,
-                                                                      1500.0, 1500.0, 200.0)
-    kv_arm: tuple[float, float, float, float, float, float, float] = (150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0)
+    # The Panda's gains (`team.arm: panda`); one per joint of the arm.
+    kp_arm: tuple[float, ...] = (6000.0, 6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0)
+    kv_arm: tuple[float, ...] = (150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0)
 
     # implicit: the K_p, K_v terms are the plant's joint-actuator PD controllers, which SAP
     # integrates implicitly; Drake's InverseDynamics adds g(q). explicit: a Python LeafSystem
@@ -362,7 +373,7 @@ class ControllerParams:
     @model_validator(mode="after")
     def _positive(self):
         for name in ("kp_base", "kv_base", "kp_arm", "kv_arm"):
-            if min(getattr(self, name)) <= 0:
+            if min(getattr(self, name), default=0.0) <= 0:
                 raise ValueError(f"{name}: gains must be positive")
         return self
 

@@ -511,7 +511,7 @@ def predicted_sag(team: Team, params: ControllerParams) -> float:
     """
     plant = team.plant
     ctx = plant.CreateDefaultContext()
-    kp, _ = gains(params, 1)
+    kp, _ = gains(params, team.scenario.team, 1)
     b = team.scenario.team.bushing
     C_b = np.diag([1 / b.rotational_stiffness] * 3 + [1 / b.translational_stiffness] * 3)
     W = np.concatenate([np.zeros(3), -team.scenario.object.mass * plant.gravity_field().gravity_vector()])

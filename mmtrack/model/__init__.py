@@ -1,2 +1,3 @@
-"""Layer 2, robot and world models: the offline Panda, the formation, obstacle shapes, the grasp, the team's
+"""Layer 2, robot and world models: the arm models (`arms`: the offline Panda), the formation, obstacle shapes,
+the grasp, the team's
 plant, its initial configuration, proximity queries and the arm's reach band."""

@@ -1,8 +1,9 @@
 """The rigid grasp (the paper's Assumption 1): where each hand holds the object, and the compliant bushing
 realised as SAP distance constraints.
 
-Frames: O the object, E_i hand i's TCP (`panda_hand_tcp`), G_i its grasp frame on the object, B the arm's
-base frame. `mmtrack.model.team` builds the grasp of `team.grasp_model` from these.
+Frames: O the object, E_i hand i's TCP (`ArmModel.tcp_frame`), G_i its grasp frame on the object, B the arm's
+base frame (L0 of `mmtrack.model.arm_model`, B's axes). `mmtrack.model.team` builds the grasp of
+`team.grasp_model` from these.
 """
 from __future__ import annotations
 
@@ -14,22 +15,21 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from mmtrack.config.scenario import IMPLICIT_BUSHING_RINGS, BushingSpec, Scenario, implicit_bushing_gains
 from mmtrack.model import formation
-
-# The TCP orientation in the arm's base frame at Q_READY: x forward, z down (checked in tests).
-R_BE_READY = RotationMatrix(np.diag([1.0, -1.0, -1.0]))
+from mmtrack.model.arms import arm_model
 
 
 def grasp_frames(scenario: Scenario) -> list[RigidTransform]:
     """X_OG_i: each hand's TCP pose relative to the object at the grasp, pointing down.
 
     The orientation is the TCP's at the ready posture with the base facing the object, so
-    the consistent initial configuration is near Q_READY.
+    the consistent initial configuration is near the arm's q_ready.
     """
+    R_BE = arm_model(scenario.team).R_L0E
     p_OG = formation.grasp_points_O(scenario)
     out = []
     for theta, p in zip(formation.bearings(scenario), p_OG):
         R_OB = RotationMatrix.MakeZRotation(theta + math.pi)  # base x-axis towards the object
-        out.append(RigidTransform(R_OB @ R_BE_READY, p))
+        out.append(RigidTransform(R_OB @ R_BE, p))
     return out
 
 

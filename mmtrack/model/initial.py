@@ -10,12 +10,11 @@ from pydrake.solvers import Solve
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import Scenario, ScenarioError
-from mmtrack.model.panda import Q_READY
 from mmtrack.model.team import X_WO_start, build_team
 
 
 def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None) -> np.ndarray:
-    """The consistent initial configuration q0 (10 N,): the robots' coordinates in the paper's
+    """The consistent initial configuration q0 (sum of n_q,): the robots' coordinates in the paper's
     order with the bases in the nominal formation around the object's start and every TCP on
     its grasp frame (exact to 1e-6 m, 1e-5 rad). Compute it once and pass it on (`add_team`,
     the station, the IK).
@@ -30,13 +29,14 @@ def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None
     plant = team.plant
     X_WO = X_WO_start(scenario)
     q = plant.GetDefaultPositions().copy()
-    ready = np.tile(Q_READY, (team.n, 1))  # each arm's posture target, the ready posture
+    ready = [r.arm.ready() for r in team.robots]  # each arm's posture target, the ready posture
     if headings is not None and scenario.team.base.drive == "differential":
         yaw = np.array([r.q_indices[2] for r in team.robots])
         turn = (np.asarray(headings, float) - q[yaw] + np.pi / 2) % np.pi - np.pi / 2
         q[yaw] += turn
-        ready[:, 0] -= turn  # joint 1 turned back: the arm points where it did
-        q[np.concatenate([r.q_indices[3:] for r in team.robots])] = ready.ravel()
+        for r in team.robots:
+            ready[r.index][0] -= turn[r.index]  # joint 1 turned back: the arm points where it did
+            q[r.q_indices[3:]] = ready[r.index]
     ik = InverseKinematics(plant, with_joint_limits=True)
     prog, qv = ik.prog(), ik.q()
     fixed = np.setdiff1d(np.arange(plant.num_positions()), np.concatenate([r.q_indices[3:] for r in team.robots]))
@@ -46,7 +46,7 @@ def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None
         ik.AddPositionConstraint(r.E, [0, 0, 0], plant.world_frame(), X_WG.translation(), X_WG.translation())
         ik.AddOrientationConstraint(r.E, RotationMatrix(), plant.world_frame(), X_WG.rotation(), 0.0)
         arm = r.q_indices[3:]
-        prog.AddQuadraticErrorCost(np.eye(7) * 1e-2, ready[r.index], qv[arm])
+        prog.AddQuadraticErrorCost(np.eye(len(arm)) * 1e-2, ready[r.index], qv[arm])
     prog.SetInitialGuess(qv, q)
     result = Solve(prog)
     q_sol = result.GetSolution(qv)

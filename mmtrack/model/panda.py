@@ -7,6 +7,7 @@ converter's version, is written into a temporary folder and renamed into place i
 and is valid only with its manifest: an interrupted conversion never leaves a cache that
 later loads. Nothing is downloaded.
 
+`PANDA` is the Panda's `ArmModel` (`mmtrack.model.arms.ARMS["panda"]`): everything the pipeline needs of it.
 `add_panda()` adds one arm to a MultibodyPlant with the fingers fixed, the URDF's inertias,
 position/velocity limits and joint actuators with the URDF effort limits. Collision
 geometry is selectable: the full meshes (Drake uses their convex hulls), the paper's
@@ -25,27 +26,19 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
 from mmtrack.core.atomic import atomic_dir
+from mmtrack.model.arm_model import ArmModel, Collision, JointLimits, Visual
 
 SOURCE_DIST = "example-robot-data"
 CONVERTER_VERSION = 1  # raise it when the mesh conversion changes: the cache folder's name changes with it
 PACKAGE_NAME = "mmtrack_panda"
-ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 HAND_BODY = "panda_hand"
-# Bodies rigidly attached to the TCP (fixed joints after panda_joint7): the grasp fixes them to the object.
-HAND_GROUP = ("panda_link7", "panda_link8", "panda_hand", "panda_leftfinger", "panda_rightfinger")
 # Panda TCP: 0.1034 m along the hand's z-axis (franka_description's panda_hand_tcp).
 p_HE = np.array([0.0, 0.0, 0.1034])
-# The Panda's "ready" posture: well conditioned, hand pointing down in front of the base.
-Q_READY = np.array([0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4])
 FINGER_OPENING = 0.02  # m, each finger, fixed
-
-Collision = Literal["mesh", "box", "sphere", "none"]
-Visual = Literal["full", "coarse", "none"]
 
 
 def source_dir() -> Path:
@@ -283,19 +276,36 @@ def add_panda(plant, model_name: str, collision: Collision = "mesh", visual: Vis
     parser = Parser(plant)
     parser.package_map().Add(PACKAGE_NAME, str(folder))
     (model,) = parser.AddModelsFromString(panda_urdf(model_name, collision, visual), "urdf")
-    for name in ARM_JOINTS:
-        plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name, model), effort_limits()[name])
+    for name, effort in zip(PANDA.joints, joint_limits().effort):
+        plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name, model), effort)
     return model
 
 
 @lru_cache(maxsize=None)
-def effort_limits() -> dict[str, float]:
-    """The URDF's effort limit (N*m) of each arm joint."""
-    return {
-        j.get("name"): float(j.find("limit").get("effort"))
-        for j in _assets()[1].findall("joint")
-        if j.get("name") in ARM_JOINTS
-    }
+def joint_limits() -> JointLimits:
+    """The URDF's limits of panda_joint1..7: position (rad), velocity (rad/s), effort (N*m)."""
+    limit = {j.get("name"): j.find("limit") for j in _assets()[1].findall("joint")}
+    lower, upper, velocity, effort = (tuple(float(limit[n].get(k)) for n in PANDA.joints)
+                                      for k in ("lower", "upper", "velocity", "effort"))
+    return JointLimits(lower, upper, velocity, effort)
+
+
+PANDA = ArmModel(
+    name="panda",
+    joints=tuple(f"panda_joint{i}" for i in range(1, 8)),
+    base_frame="panda_link0",
+    hand_body=HAND_BODY,
+    tcp_frame="panda_hand_tcp",
+    # Well conditioned, the hand pointing down in front of the base.
+    q_ready=(0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4),
+    R_L0E_ready=((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0)),  # x forward, z down
+    # The fixed joints after panda_joint7 attach these to the TCP.
+    hand_group=("panda_link7", "panda_link8", "panda_hand", "panda_leftfinger", "panda_rightfinger"),
+    grasp_contact=("panda_hand", "panda_leftfinger", "panda_rightfinger"),
+    add_to_plant=add_panda,
+    prepare=prepare_panda,
+    read_limits=joint_limits,
+)
 
 
 def main(argv: list[str] | None = None) -> int:

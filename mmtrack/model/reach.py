@@ -1,14 +1,14 @@
-"""Where a base can stand so that its Panda holds its grasp: the reach band of the footprint planner.
+"""Where a base can stand so that its arm (`team.arm`) holds its grasp: the reach band of the footprint planner.
 
-Measured on the team's kinematic model: one mobile Panda (base x, y, yaw joints, the arm on
+Measured on the team's kinematic model: one mobile arm (base x, y, yaw joints, the arm on
 top at `team.base.height`) and the object at its start height and yaw, welded to the world.
 A base position b (world, m) holds robot i's grasp when Drake's InverseKinematics finds a
 configuration with the base at b (its yaw free, as in the online IK) and
 
   * the TCP on the grasp frame X_WG_i (position and orientation),
   * every arm joint at least `joint_margin` (rad) inside its limits,
-  * the arm's links (the IK's sphere geometry; not link7, the hand or the fingers, which the
-    grasp fixes to the object) at least `clearance` (m) from the object box,
+  * the arm's links (the IK's sphere geometry; not its `hand_group`, which the grasp fixes to the
+    object) at least `clearance` (m) from the object box,
   * and the TCP Jacobian's smallest singular value at least `sigma_min` (m or rad per rad):
     away from the stretched-arm singularity.
 
@@ -33,9 +33,9 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
+from mmtrack.model.arms import arm_model
 from mmtrack.model.grasp import grasp_frames
-from mmtrack.model.panda import HAND_GROUP, Q_READY, add_panda
-from mmtrack.model.team import add_mobile_base
+from mmtrack.model.team import add_mobile_base, mount_on_base
 
 # A base position holds its grasp when the arm reaches it with every joint this far inside its limits (rad),
 # its links this far from the base and the other arms (m: the IK's default self-collision d_safe), and the
@@ -53,12 +53,12 @@ class Hold:
     """One base position tested: whether the arm holds the grasp there, and with what."""
 
     ok: bool
-    q: np.ndarray | None  # [b_x, b_y, yaw, theta_1..7] of the solution
+    q: np.ndarray | None  # [b_x, b_y, yaw, theta_1..n] of the solution
     sigma_min: float  # smallest singular value of the TCP Jacobian (arm joints)
 
 
 class ReachModel:
-    """One mobile Panda beside the object of `scenario` (object at the world origin, start height and yaw)."""
+    """One mobile arm beside the object of `scenario` (object at the world origin, start height and yaw)."""
 
     def __init__(self, scenario: Scenario, joint_margin: float = JOINT_MARGIN, clearance: float = CLEARANCE,
                  sigma_min: float = SIGMA_MIN):
@@ -66,10 +66,10 @@ class ReachModel:
         self.joint_margin, self.clearance, self.sigma_min = joint_margin, clearance, sigma_min
         builder = DiagramBuilder()
         plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
-        model = add_panda(plant, "robot", collision="sphere", visual="none")
+        self.arm = arm = arm_model(s.team)
+        model = arm.add(plant, "robot", collision="sphere", visual="none")
         _, base = add_mobile_base(plant, s, model, 0)
-        plant.WeldFrames(base.body_frame(), plant.GetFrameByName("panda_link0", model),
-                         RigidTransform([0, 0, s.team.base.height]))
+        mount_on_base(plant, s, arm, model, base)
         self.X_WO = RigidTransform(RotationMatrix.MakeZRotation(math.radians(s.object.yaw_deg)),
                                    [0, 0, s.object.start[2]])
         obj = plant.RegisterCollisionGeometry(plant.world_body(), self.X_WO, Box(*s.object.size), "object",
@@ -77,13 +77,13 @@ class ReachModel:
         plant.Finalize()
         decl = CollisionFilterDeclaration()
         decl.ExcludeWithin(plant.CollectRegisteredGeometries([plant.get_body(b) for b in plant.GetBodyIndices(model)]))
-        decl.ExcludeBetween(plant.CollectRegisteredGeometries([plant.GetBodyByName(n, model) for n in HAND_GROUP]),
+        decl.ExcludeBetween(plant.CollectRegisteredGeometries([plant.GetBodyByName(n, model) for n in arm.hand_group]),
                             GeometrySet(obj))
         sg.collision_filter_manager().Apply(decl)
         self.diagram = builder.Build()
         self.plant = plant
         self.context = plant.GetMyMutableContextFromRoot(self.diagram.CreateDefaultContext())
-        self.E = plant.GetFrameByName("panda_hand_tcp", model)
+        self.E = plant.GetFrameByName(arm.tcp_frame, model)
         self.lo, self.hi = (plant.GetPositionLowerLimits()[3:] + joint_margin,
                             plant.GetPositionUpperLimits()[3:] - joint_margin)
         self.X_WG = [self.X_WO @ X_OG for X_OG in grasp_frames(s)]
@@ -109,8 +109,9 @@ class ReachModel:
             ik.AddPositionConstraint(self.E, [0, 0, 0], plant.world_frame(), g, g)
             ik.AddOrientationConstraint(self.E, RotationMatrix(), plant.world_frame(), X_WG.rotation(), 1e-4)
             ik.AddMinimumDistanceLowerBoundConstraint(self.clearance, 0.1)
-            prog.AddQuadraticErrorCost(np.eye(7), Q_READY, q[3:])
-            guess = np.clip(Q_READY + np.r_[dq1, np.zeros(6)], self.lo, self.hi)
+            ready = self.arm.ready()
+            prog.AddQuadraticErrorCost(np.eye(len(ready)), ready, q[3:])
+            guess = np.clip(ready + np.r_[dq1, np.zeros(len(ready) - 1)], self.lo, self.hi)
             prog.SetInitialGuess(q, np.r_[b_W, face + dyaw, guess])
             result = Solve(prog)
             if result.is_success():

@@ -1,10 +1,11 @@
-"""The team's plant in Drake: N Pandas on mobile bases (holonomic or differential) rigidly grasping one box.
+"""The team's plant in Drake: N arms (`team.arm`, `mmtrack.model.arms`) on mobile bases (holonomic or
+differential) rigidly grasping one box.
 
 Frames (monogram notation): W world, O object, B_i base of robot i (on the floor, at the
-base's centre), E_i the hand's TCP (`panda_hand_tcp`), G_i the grasp frame on the object.
+base's centre), E_i the hand's TCP (`ArmModel.tcp_frame`), G_i the grasp frame on the object.
 The rigid grasp (the paper's Assumption 1, `mmtrack.model.grasp`) is a compliant bushing between
 E_i and G_i (the paper's choice), or a SAP weld constraint. Robot i's generalised coordinates in
-the paper's order are q_i = [b_x, b_y, yaw, theta_1..theta_7] (`Team.q_indices[i]`). The initial
+the paper's order are q_i = [b_x, b_y, yaw, theta_1..theta_n] (`Robot.q_indices`, n_q = 3 + n). The initial
 configuration is `mmtrack.model.initial`, distance queries `mmtrack.model.proximity`.
 """
 from __future__ import annotations
@@ -38,11 +39,11 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
+from mmtrack.model.arm_model import ArmModel, Collision, Visual
+from mmtrack.model.arms import BASE_JOINTS, arm_model, robot_slices
 from mmtrack.model.grasp import bushing_legs, grasp_frames
 from mmtrack.model.obstacles import OBSTACLE_RGBA, obstacle_shape
-from mmtrack.model.panda import ARM_JOINTS, Q_READY, Collision, Visual, add_panda
 
-BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 BASE_EFFORT = (2000.0, 2000.0, 500.0)  # N, N, N*m
 DRIVEN_JOINTS = ("base_x", "base_y")  # a differential base's: driven only along its heading
 OBJECT_RGBA = (0.2, 0.45, 0.85, 1.0)
@@ -50,17 +51,23 @@ OBJECT_RGBA = (0.2, 0.45, 0.85, 1.0)
 
 @dataclass
 class Robot:
-    """Handles of one mobile Panda in a finalised plant."""
+    """Handles of one mobile manipulator in a finalised plant."""
 
     index: int
+    arm: ArmModel
     model: object  # ModelInstanceIndex
     base_body: object
     hand_body: object
     E: object  # the TCP frame E_i
-    joints: list  # paper order: base_x, base_y, base_yaw, panda_joint1..7
-    q_indices: np.ndarray  # into the plant's q, paper order (10,)
-    v_indices: np.ndarray  # into the plant's v, paper order (10,)
-    actuator_indices: np.ndarray  # into the plant's actuation vector, paper order (10,)
+    joints: list  # paper order: base_x, base_y, base_yaw, the arm's joints
+    q_indices: np.ndarray  # into the plant's q, paper order (n_q,)
+    v_indices: np.ndarray  # into the plant's v, paper order (n_q,)
+    actuator_indices: np.ndarray  # into the plant's actuation vector, paper order (n_q,)
+
+    @property
+    def n_q(self) -> int:
+        """The robot's coordinates: its base's 3 and its arm's joints."""
+        return len(BASE_JOINTS) + self.arm.n_joints
 
 
 @dataclass
@@ -81,7 +88,7 @@ class Team:
 
     @property
     def q_indices(self) -> np.ndarray:
-        """All robots' coordinates in the plant's q, robot-major paper order (10 N,)."""
+        """All robots' coordinates in the plant's q, robot-major paper order (sum of n_q,)."""
         return np.concatenate([r.q_indices for r in self.robots])
 
     @property
@@ -91,6 +98,12 @@ class Team:
     @property
     def actuator_indices(self) -> np.ndarray:
         return np.concatenate([r.actuator_indices for r in self.robots])
+
+    @property
+    def slices(self) -> list[slice]:
+        """Robot i's coordinates in the team's stacked vectors (robot-major paper order)."""
+        ends = np.cumsum([r.n_q for r in self.robots])
+        return [slice(int(e) - r.n_q, int(e)) for e, r in zip(ends, self.robots)]
 
 
 def new_plant(config: MultibodyPlantConfig) -> MultibodyPlant:
@@ -140,12 +153,12 @@ def add_team(
 ) -> Team:
     """Add the team's plant (finalised) and its SceneGraph to `builder`; the caller builds the diagram.
 
-    `q0` (10 N,): the robots' coordinates in the paper's order, usually
+    `q0` (sum of n_q,): the robots' coordinates in the paper's order, usually
     `mmtrack.model.initial.initial_configuration`; they and the object's start pose become the
     plant's default positions. `collision` picks the robots' collision geometry (obstacles, object,
     floor and bases always have theirs). `plant_config` None is a kinematic model (a continuous
     plant without the grasp) for kinematics and geometry; given, it is the physical team: that
-    plant and the rigid grasp of `team.grasp_model`. `pd_gains` (K_p, K_v diagonals, 10 N each,
+    plant and the rigid grasp of `team.grasp_model`. `pd_gains` (K_p, K_v diagonals, n_q per robot,
     robot-major paper order) become the joint actuators' PD controller gains, which the plant then
     applies itself (the controller decides: `mmtrack.sim.station` passes them for
     `controller.pd_implementation: implicit`). Use the station for simulation.
@@ -160,7 +173,7 @@ def add_team(
 def build_team(builder: DiagramBuilder, scenario: Scenario, collision: Collision, visual: Visual,
                plant_config: MultibodyPlantConfig | None = None,
                pd_gains: tuple[np.ndarray, np.ndarray] | None = None) -> Team:
-    """The plant of `add_team`, its default positions the nominal formation with the arms at Q_READY."""
+    """The plant of `add_team`, its default positions the nominal formation with the arms at q_ready."""
     physical = plant_config is not None
     plant, scene_graph = AddMultibodyPlant(plant_config if physical else MultibodyPlantConfig(time_step=0.0), builder)
     parts = [_add_robot(plant, scenario, i, collision, visual, pd_gains) for i in range(scenario.team.n_robots)]
@@ -168,11 +181,12 @@ def build_team(builder: DiagramBuilder, scenario: Scenario, collision: Collision
     obstacle_ids = _add_obstacles(plant, scenario, visual)
     floor_id = _add_floor(plant, scenario, visual)
     X_OG = grasp_frames(scenario)
-    hands = [plant.GetBodyByName("panda_hand_tcp", model) for model, _, _ in parts]
+    arm = arm_model(scenario.team)
+    hands = [plant.GetBodyByName(arm.tcp_frame, model) for model, _, _ in parts]
     _add_grasp(plant, scenario, physical, hands, obj, X_OG)
     plant.Finalize()
     plant.SetDefaultFloatingBaseBodyPose(obj, X_WO_start(scenario))
-    robots = [_robot_handles(plant, i, model, joints, base) for i, (model, joints, base) in enumerate(parts)]
+    robots = [_robot_handles(plant, i, arm, model, joints, base) for i, (model, joints, base) in enumerate(parts)]
     team = Team(scenario, plant, scene_graph, robots, obj, X_OG, obstacle_ids)
     _filter_collisions(team, floor_id)
     _set_nominal_positions(team)
@@ -181,28 +195,31 @@ def build_team(builder: DiagramBuilder, scenario: Scenario, collision: Collision
 
 def _add_robot(plant: MultibodyPlant, scenario: Scenario, i: int, collision: Collision, visual: Visual,
                pd_gains: tuple[np.ndarray, np.ndarray] | None) -> tuple[ModelInstanceIndex, list[Joint], RigidBody]:
-    """Robot i: a Panda welded on top of its mobile base, the base's actuators and, given `pd_gains`
-    (K_p, K_v of all 10 N actuators, robot-major), its actuators' PD gains; returns (model instance,
+    """Robot i: its arm welded on top of its mobile base, the base's actuators and, given `pd_gains`
+    (K_p, K_v of all the team's actuators, robot-major), its actuators' PD gains; returns (model instance,
     base joints, base body)."""
-    model = add_panda(plant, f"robot{i}", collision, visual)
+    arm = arm_model(scenario.team)
+    model = arm.add(plant, f"robot{i}", collision, visual)
     joints, base = add_mobile_base(plant, scenario, model, i)
     _register_base_geometry(plant, scenario, base, visual)
-    plant.WeldFrames(
-        base.body_frame(),
-        plant.GetFrameByName("panda_link0", model),
-        RigidTransform([0, 0, scenario.team.base.height]),
-    )
+    mount_on_base(plant, scenario, arm, model, base)
     differential = scenario.team.base.drive == "differential"
     for j, effort in zip(joints, base_efforts(scenario)):
         plant.AddJointActuator(f"{j.name()}_motor", j, effort)
     if pd_gains is not None:
-        kp, kv = (g[10 * i : 10 * i + 10] for g in pd_gains)
-        names = [j.name() for j in joints] + list(ARM_JOINTS)
+        kp, kv = (g[robot_slices(scenario.team)[i]] for g in pd_gains)
+        names = [j.name() for j in joints] + list(arm.joints)
         for name, p, d in zip(names, kp, kv):
             if differential and name in DRIVEN_JOINTS:
                 continue  # the drive force along the heading comes from the controller (mmtrack.sim.control)
             plant.GetJointActuatorByName(f"{name}_motor", model).set_controller_gains(PdControllerGains(p=p, d=d))
     return model, joints, base
+
+
+def mount_on_base(plant: MultibodyPlant, scenario: Scenario, arm: ArmModel, model: ModelInstanceIndex,
+                  base: RigidBody) -> None:
+    """Weld the arm's base frame L0 to the base body B at the base's top, X_BL0 = [0, 0, team.base.height]."""
+    arm.mount(plant, model, base.body_frame(), RigidTransform([0, 0, scenario.team.base.height]))
 
 
 def base_efforts(scenario: Scenario) -> tuple[float, float, float]:
@@ -283,17 +300,18 @@ def _add_grasp(plant: MultibodyPlant, scenario: Scenario, physical: bool, hands:
                 )
 
 
-def _robot_handles(plant: MultibodyPlant, i: int, model: ModelInstanceIndex, joints: list[Joint],
+def _robot_handles(plant: MultibodyPlant, i: int, arm: ArmModel, model: ModelInstanceIndex, joints: list[Joint],
                    base: RigidBody) -> Robot:
     """Robot i's handles in the finalised plant, its coordinates in the paper's order."""
-    all_joints = joints + [plant.GetJointByName(n, model) for n in ARM_JOINTS]
+    all_joints = joints + arm.joints_of(plant, model)
     act = {plant.get_joint_actuator(a).joint().index(): a for a in plant.GetJointActuatorIndices(model)}
     return Robot(
         index=i,
+        arm=arm,
         model=model,
         base_body=base,
-        hand_body=plant.GetBodyByName("panda_hand", model),
-        E=plant.GetFrameByName("panda_hand_tcp", model),
+        hand_body=plant.GetBodyByName(arm.hand_body, model),
+        E=plant.GetFrameByName(arm.tcp_frame, model),
         joints=all_joints,
         q_indices=np.array([j.position_start() for j in all_joints]),
         v_indices=np.array([j.velocity_start() for j in all_joints]),
@@ -303,14 +321,14 @@ def _robot_handles(plant: MultibodyPlant, i: int, model: ModelInstanceIndex, joi
 
 def _set_nominal_positions(team: Team) -> None:
     """The plant's default positions: the bases at the nominal formation around the object's start,
-    the arms at Q_READY."""
+    the arms at q_ready."""
     scenario, plant = team.scenario, team.plant
     q = plant.GetDefaultPositions().copy()
     yaw_O = math.radians(scenario.object.yaw_deg)
     b = formation.nominal_base_positions(scenario, np.array(scenario.object.start[:2]), yaw_O)
     psi = formation.nominal_base_yaws(scenario, yaw_O)
     for r in team.robots:
-        q[r.q_indices] = np.concatenate([[b[r.index, 0], b[r.index, 1], psi[r.index]], Q_READY])
+        q[r.q_indices] = np.concatenate([[b[r.index, 0], b[r.index, 1], psi[r.index]], r.arm.ready()])
     plant.SetDefaultPositions(q)
 
 
@@ -329,8 +347,7 @@ def _filter_collisions(team: Team, floor_id) -> None:
         decl.ExcludeWithin(plant.CollectRegisteredGeometries(bodies))
         decl.ExcludeBetween(plant.CollectRegisteredGeometries([r.base_body]), GeometrySet(floor_id))
         if team.object_body is not None:
-            hand_side = [plant.GetBodyByName(n, r.model)
-                         for n in ("panda_hand", "panda_leftfinger", "panda_rightfinger")]
+            hand_side = [plant.GetBodyByName(n, r.model) for n in r.arm.grasp_contact]
             decl.ExcludeBetween(
                 plant.CollectRegisteredGeometries(hand_side), plant.CollectRegisteredGeometries([team.object_body])
             )

@@ -19,7 +19,7 @@ where phi(0) = 7 k); the peak moves by microns.
 
 Representation (Drake's AutoDiff signed distances exist only for pairs with a sphere): the
 robot side is spheres, the obstacles are boxes.
-  * arm links: `add_panda(collision='sphere')`, spheres covering the paper's link boxes;
+  * arm links: the arm model's `collision='sphere'` (the Panda's: spheres covering the paper's link boxes);
   * each base: two spheres covering its cylinder (centres at 1/4 and 3/4 height);
   * the object: a grid of spheres covering the box (against obstacles), and its exact box
     (against the robots' links: sphere-box);
@@ -72,7 +72,6 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable, JointIndex, PrismaticJoint, RevoluteJoint, RigidBody
 
-from mmtrack.model.panda import HAND_GROUP
 from mmtrack.model.team import Team
 
 # A planar grid of spheres covering the flat object, one per cell (radius its half-diagonal), for the object's
@@ -236,7 +235,8 @@ def _classify(team: Team, extra: list[GeometryId]) -> _RobotGeometry:
         if body.index() == team.object_body.index():
             g.object_box = gid
         elif int(body.model_instance()) in g.robot_of and body.index() not in bases:
-            (g.hand if body.name() in HAND_GROUP else g.links).append(gid)
+            hand_group = team.robots[g.robot_of[int(body.model_instance())]].arm.hand_group
+            (g.hand if body.name() in hand_group else g.links).append(gid)
     return g
 
 

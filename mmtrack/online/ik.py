@@ -51,7 +51,7 @@ SNOPT_INFO_ITERATION_LIMIT = 32  # SNOPT's INFO code: the major iteration limit 
 
 @dataclass
 class IKRecord:
-    """One IK update at t_k. Lengths m, angles rad; q_des in the team's paper order (10 N,)."""
+    """One IK update at t_k. Lengths m, angles rad; q_des in the team's paper order (sum of n_q,)."""
 
     t: float
     q_des: np.ndarray
@@ -134,7 +134,7 @@ class OnlineIK:
         self.limits: IKLimits = self.problem.limits
         self.routes = self.problem.routes
         self.route: Route = route or self.params.distance_route  # the route of a solve not told otherwise
-        self.q_initial = self.layout.q_default[self.layout.q_robots]  # the initial grasp (10 N,)
+        self.q_initial = self.layout.q_default[self.layout.q_robots]  # the initial grasp (sum of n_q,)
         # numba compiles (or loads) its kernels here, not inside the first solve
         self.kinematics(self.x_of(self.q_initial), np.zeros(3))
 
@@ -145,7 +145,7 @@ class OnlineIK:
         return self.problem.kinematics(x, x_od)
 
     def object_pose_of(self, q_robots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Object pose implied by the hands at robot coordinates q (10 N,): mean position, hand 0's rpy."""
+        """Object pose implied by the hands at robot coordinates q (sum of n_q,): mean position, hand 0's rpy."""
         L, team, ctx = self.layout, self.ik_team.team, self.ik_team.plant_context
         q = L.q_default.copy()
         q[L.q_robots] = q_robots
@@ -154,7 +154,7 @@ class OnlineIK:
         return np.mean([X_WO.translation() for X_WO in X], axis=0), RollPitchYaw(X[0].rotation()).vector()
 
     def q0(self, b_ref: np.ndarray, yaw_ref: np.ndarray) -> np.ndarray:
-        """The reference posture q0 (10 N,): bases at the footprint reference, arms at the initial grasp. A
+        """The reference posture q0 (sum of n_q,): bases at the footprint reference, arms at the initial grasp. A
         differential base turns with its heading away from its start, its arm's joint 1 the other way (the arm
         keeps its bearing in the world: the posture term does not hold the base's yaw back)."""
         L = self.layout
@@ -181,7 +181,8 @@ class OnlineIK:
         route: Route | None = None,
         yaw_o_ref: float | None = None,
     ) -> IKRecord:
-        """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start q_prev (10 N,).
+        """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start
+        q_prev (sum of n_q,).
 
         `collision=False` drops both collision terms (no distance queries); `route` applies to this
         solve only (default `self.route`). A failed solve returns q_prev with `success=False` and the reason.
@@ -318,7 +319,7 @@ class OnlineIK:
         return self.layout.plant_positions(self.layout.join(record.q_des, record.p_WO, record.rpy_WO))[0]
 
     def x_of(self, q_robots: np.ndarray) -> np.ndarray:
-        """Decision vector for robot coordinates q (10 N,), the object pose implied by the hands."""
+        """Decision vector for robot coordinates q (sum of n_q,), the object pose implied by the hands."""
         return self.layout.join(q_robots, *self.object_pose_of(q_robots))
 
 

@@ -1,6 +1,6 @@
 """The program of the online IK, eq_passage:ik (Section 3.3): decision vector, kinematics, costs, constraints.
 
-Decision vector x = [q_1 .. q_N, p_WO, rpy_WO]: every robot's q_i = [b_x, b_y, yaw, theta_1..7]
+Decision vector x = [q_1 .. q_N, p_WO, rpy_WO]: every robot's q_i = [b_x, b_y, yaw, theta_1..n]
 (paper order), and the object pose (position p_WO, roll-pitch-yaw rpy_WO) as a free body.
 `DecisionLayout` names its parts and maps x to the IK plant's positions.
 
@@ -125,22 +125,21 @@ class DecisionLayout:
     and x's map to the IK plant's positions q (robots and object position copied, the object's
     quaternion from rpy_WO; the fingers stay at their defaults)."""
 
-    ROBOT_SIZE = 10  # q_i = [b_x, b_y, yaw, theta_1..7]
-
     def __init__(self, team: Team):
-        self.n = n = team.n
-        self.nr = nr = self.ROBOT_SIZE * n
+        self.n = team.n
+        self.nr = nr = sum(r.n_q for r in team.robots)  # q_i = [b_x, b_y, yaw, theta_1..n], n_q each
+        starts = np.array([s.start for s in team.slices])
         self.nx = nr + 6
         self.robots = slice(0, nr)  # q_1 .. q_N
         self.p_WO = slice(nr, nr + 3)
         self.rpy_WO = slice(nr + 3, nr + 6)
-        self.base_xy = self.ROBOT_SIZE * np.arange(n)[:, None] + np.array([0, 1])  # (N, 2): robot i's b_x, b_y
-        self.yaw = slice(2, nr, self.ROBOT_SIZE)  # (N,)
-        self.joint1 = slice(3, nr, self.ROBOT_SIZE)  # (N,) each arm's first joint
+        self.base_xy = starts[:, None] + np.array([0, 1])  # (N, 2): robot i's b_x, b_y
+        self.yaw = starts + 2  # (N,)
+        self.joint1 = starts + 3  # (N,) each arm's first joint
         self.posture = np.r_[self.robots, self.rpy_WO]  # the posture term's entries: robots and rpy_WO
         # Plant side.
         start = team.object_body.floating_positions_start()
-        self.q_robots = team.q_indices  # (10 N,) plant indices of x's robot coordinates
+        self.q_robots = team.q_indices  # (nr,) plant indices of x's robot coordinates
         self.q_quaternion = np.arange(start, start + 4)  # the object's [w, x, y, z]
         self.q_position = np.arange(start + 4, start + 7)  # the object's p_WO
         self.q_default = team.plant.GetDefaultPositions().copy()
@@ -150,7 +149,7 @@ class DecisionLayout:
         self._dq_dx[self.q_position, cols[self.p_WO]] = 1.0
 
     def join(self, q_robots: np.ndarray, p_WO: np.ndarray, rpy_WO: np.ndarray) -> np.ndarray:
-        """x from its parts: robot coordinates (10 N,), p_WO (3,) m, rpy_WO (3,) rad."""
+        """x from its parts: robot coordinates (nr,), p_WO (3,) m, rpy_WO (3,) rad."""
         return np.concatenate([q_robots, p_WO, rpy_WO])
 
     def plant_positions(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -249,7 +248,7 @@ class DifferentialBases:
     def bounds(self, lower: np.ndarray, upper: np.ndarray, yaw_ref: np.ndarray,
                q_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each yaw in [yaw_ref - band, yaw_ref + band] (rad, `yaw_band_deg`; yaw_ref (N,) on the branch nearest the
-        previous yaw), clipped to what one update can reach from the previous target q_prev (10 N,), set in
+        previous yaw), clipped to what one update can reach from the previous target q_prev (nr,), set in
         `lower`, `upper` (nx,); returns `SolveData.lateral`."""
         L, band, reach = self.layout, math.radians(self.params.yaw_band_deg), self.params.max_joint_step
         yaw_prev = q_prev[L.yaw]

@@ -27,7 +27,7 @@ Method: optimisation and bisection on the width. The two walls ride on joints of
 own (the lower one's place along and across the passage, the upper one's height above it: the width),
 so one plant serves every width and station. At a fixed width, the feasibility program is Drake's
 `InverseKinematics` with the conditions above and no cost, solved by SNOPT (at most `MAJOR_ITERATIONS`)
-from a start, and where that fails once more with the arms at Q_READY. From each start (`_guesses`: the
+from a start, and where that fails once more with the arms at q_ready. From each start (`_guesses`: the
 nominal formation, the team in single file with bases fore or aft of their grasps), the width is
 lowered in `STEP`s, each solve warm-started from the last configuration, until SNOPT fails, then
 bisected between the last success and the failure to `tolerance`. The bound is the largest over the
@@ -57,10 +57,10 @@ from mmtrack.config.scenario import Obstacle, Scenario
 from mmtrack.core.geometry import closest_points, counter_clockwise
 from mmtrack.core.shapes.polygon import prism_mesh
 from mmtrack.model import formation
+from mmtrack.model.arms import BASE_JOINTS, arm_model
 from mmtrack.model.grasp import grasp_frames
-from mmtrack.model.panda import HAND_GROUP, Q_READY, add_panda
 from mmtrack.model.reach import CLEARANCE, JOINT_MARGIN
-from mmtrack.model.team import _register_base_geometry, add_mobile_base
+from mmtrack.model.team import _register_base_geometry, add_mobile_base, mount_on_base
 
 PASSAGE_SHAPES = ("square", "triangle", "trapezoid", "pentagon", "hexagon")
 ORIENTATION_TOLERANCE = 1e-3  # rad, the grasp's orientation
@@ -186,14 +186,13 @@ class _BoundPlant:
         builder = DiagramBuilder()
         plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
         self.scenario, self.passage, self.plant, self.growth = scenario, passage, plant, growth
-        models = [add_panda(plant, f"robot{i}", collision="sphere", visual="none")
-                  for i in range(scenario.team.n_robots)]
+        self.arm = arm = arm_model(scenario.team)
+        models = [arm.add(plant, f"robot{i}", collision="sphere", visual="none") for i in range(scenario.team.n_robots)]
         self.bases = []
         for i, model in enumerate(models):
             _, base = add_mobile_base(plant, scenario, model, i)
             _register_base_geometry(plant, scenario, base, "none")
-            plant.WeldFrames(base.body_frame(), plant.GetFrameByName("panda_link0", model),
-                             RigidTransform([0, 0, scenario.team.base.height]))
+            mount_on_base(plant, scenario, arm, model, base)
             self.bases.append(base)
         yaw = math.radians(scenario.object.yaw_deg) - passage.yaw_WP
         self.X_PO = RigidTransform(RotationMatrix.MakeZRotation(yaw), [0, 0, scenario.object.start[2]])
@@ -205,7 +204,7 @@ class _BoundPlant:
         self._filter(sg, models, obj)
         self.diagram = builder.Build()
         self.context = plant.GetMyMutableContextFromRoot(self.diagram.CreateDefaultContext())
-        self.E = [plant.GetFrameByName("panda_hand_tcp", m) for m in models]
+        self.E = [plant.GetFrameByName(arm.tcp_frame, m) for m in models]
         self.X_PG = [self.X_PO @ X_OG for X_OG in grasp_frames(scenario)]
         self.robot_q = [np.array([j.position_start() for j in self._robot_joints(m)]) for m in models]
         self.lo, self.hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
@@ -214,15 +213,14 @@ class _BoundPlant:
             self.hi[q[3:]] -= JOINT_MARGIN
 
     def arms_ready(self, q: np.ndarray) -> np.ndarray:
-        """q (plant) with every arm at Q_READY."""
+        """q (plant) with every arm at q_ready."""
         q = q.copy()
         for rq in self.robot_q:
-            q[rq[3:]] = Q_READY
+            q[rq[3:]] = self.arm.ready()
         return q
 
     def _robot_joints(self, model) -> list:
-        names = ("base_x", "base_y", "base_yaw") + tuple(f"panda_joint{k}" for k in range(1, 8))
-        return [self.plant.GetJointByName(n, model) for n in names]
+        return [self.plant.GetJointByName(n, model) for n in BASE_JOINTS] + self.arm.joints_of(self.plant, model)
 
     def _add_pieces(self, growth: float) -> list:
         plant, p = self.plant, self.passage
@@ -248,7 +246,8 @@ class _BoundPlant:
         decl = CollisionFilterDeclaration()
         for m in models:
             decl.ExcludeWithin(plant.CollectRegisteredGeometries([plant.get_body(b) for b in plant.GetBodyIndices(m)]))
-        hands = plant.CollectRegisteredGeometries([plant.GetBodyByName(n, m) for m in models for n in HAND_GROUP])
+        hands = plant.CollectRegisteredGeometries([plant.GetBodyByName(n, m) for m in models
+                                                   for n in self.arm.hand_group])
         decl.ExcludeWithin(hands)
         decl.ExcludeBetween(hands, GeometrySet(obj))
         decl.ExcludeWithin(plant.CollectRegisteredGeometries(list(self.piece_bodies)))
@@ -321,7 +320,7 @@ class _Solves:
         self.deadline = math.inf if time_limit_s is None else self.started + time_limit_s
 
     def __call__(self, station: float, width: float, q: np.ndarray) -> tuple[bool, np.ndarray]:
-        """The program from q, and where that fails, from q with the arms at Q_READY (a second start)."""
+        """The program from q, and where that fails, from q with the arms at q_ready (a second start)."""
         for start in (q, self.bp.arms_ready(q)):
             if time.perf_counter() > self.deadline:
                 raise _OutOfTime
@@ -453,7 +452,7 @@ def _guesses(bp: _BoundPlant, station: float, margin: float) -> list[np.ndarray]
         q = bp.plant.GetDefaultPositions().copy()
         for i, rq in enumerate(bp.robot_q):
             face = math.atan2(g[i, 1] - b[i, 1], g[i, 0] - b[i, 0])
-            q[rq] = np.r_[b[i] + [station, 0.0], face, Q_READY]
+            q[rq] = np.r_[b[i] + [station, 0.0], face, bp.arm.ready()]
         js, jo, jw = bp.joints
         half = float(np.abs(b[:, 1]).max()) + s.team.base.radius + margin + GUESS_ROOM
         q[js], q[jo], q[jw] = -station, -half, 2 * half

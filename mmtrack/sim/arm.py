@@ -1,9 +1,9 @@
-"""One Panda for the control analysis: a standalone plant on a fixed or a mobile base, its
+"""One arm (`team.arm`) for the control analysis: a standalone plant on a fixed or a mobile base, its
 dynamics terms, and its simulation under a joint-space law (`mmtrack.sim.control.ControlLaw`).
 
 Torques and disturbances enter through the plant's applied generalised force port: ideal
 actuators without effort limits, as the analysis of `mmtrack.evaluation.lyapunov` assumes. Vectors are in
-the paper's coordinate order [base x, y, yaw, joints 1..7] (fixed base: joints 1..7).
+the paper's coordinate order [base x, y, yaw, joints 1..n] (fixed base: joints 1..n).
 """
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from typing import Callable
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient
-from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
@@ -22,32 +21,32 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from mmtrack.config.scenario import ControllerParams, Scenario
 from mmtrack.core.disturbances import Disturbance
 from mmtrack.core.hold import add_held_reference
-from mmtrack.model.panda import ARM_JOINTS, Q_READY, add_panda, effort_limits
-from mmtrack.model.team import BASE_EFFORT, add_mobile_base, new_plant
+from mmtrack.model.arms import arm_model
+from mmtrack.model.team import BASE_EFFORT, add_mobile_base, mount_on_base, new_plant
 from mmtrack.sim.control import ControlLaw, PdGravityLaw, gains
 
 
 def _arm_plant(scenario: Scenario, mobile: bool, time_step: float) -> tuple[MultibodyPlant, list]:
-    """A standalone finalised plant with one Panda (no geometry), configured like the team's
+    """A standalone finalised plant with one arm (no geometry), configured like the team's
     (`scenario.simulation.plant`) but with `time_step`; returns it and its joints in paper order."""
     config = copy.deepcopy(scenario.simulation.plant)
     config.time_step = time_step
     plant = new_plant(config)
-    model = add_panda(plant, "panda", collision="none", visual="none")
-    link0 = plant.GetFrameByName("panda_link0", model)
+    arm = arm_model(scenario.team)
+    model = arm.add(plant, arm.name, collision="none", visual="none")
     if mobile:
         joints, base = add_mobile_base(plant, scenario, model, 0)
-        plant.WeldFrames(base.body_frame(), link0, RigidTransform([0, 0, scenario.team.base.height]))
+        mount_on_base(plant, scenario, arm, model, base)
     else:
         joints = []
-        plant.WeldFrames(plant.world_frame(), link0)
+        arm.mount(plant, model, plant.world_frame())
     plant.Finalize()
-    return plant, joints + [plant.GetJointByName(n, model) for n in ARM_JOINTS]
+    return plant, joints + arm.joints_of(plant, model)
 
 
 @dataclass
 class Arm:
-    """One Panda on a fixed base (7 coordinates) or a mobile base (10: x, y, yaw, joints 1..7).
+    """One arm on a fixed base (n coordinates, its joints) or a mobile base (3 + n: x, y, yaw, joints 1..n).
 
     `plant` is a standalone plant for the analysis (its own `context`); simulations build
     identical copies (`new_plant`). `time_step` 0 is a continuous plant, else discrete (SAP).
@@ -77,12 +76,13 @@ class Arm:
     @property
     def q_nominal(self) -> np.ndarray:
         """The ready posture (base at the origin for the mobile arm), paper order."""
-        return np.concatenate([np.zeros(3), Q_READY]) if self.mobile else Q_READY.copy()
+        ready = arm_model(self.scenario.team).ready()
+        return np.concatenate([np.zeros(3), ready]) if self.mobile else ready
 
     @property
     def effort_limits(self) -> np.ndarray:
         """The actuators' effort limits (N*m; the base's N, N, N*m as the team's), paper order."""
-        arm = np.array([effort_limits()[name] for name in ARM_JOINTS])
+        arm = np.array(arm_model(self.scenario.team).limits.effort)
         return np.concatenate([BASE_EFFORT, arm]) if self.mobile else arm
 
     @property
@@ -116,14 +116,14 @@ class Arm:
 
 
 def make_arm(scenario: Scenario, mobile: bool = False, time_step: float = 0.0) -> Arm:
-    """One Panda for the analysis; the mobile base takes `scenario.team.base`."""
+    """One arm of `team.arm` for the analysis; the mobile base takes `scenario.team.base`."""
     return Arm(scenario, mobile, time_step)
 
 
 
 def paper_law(arm: Arm, params: ControllerParams | None = None) -> PdGravityLaw:
     """eq_passage:control with the scenario's gains (or `params`) for this arm."""
-    kp, kv = gains(params or arm.scenario.controller, 1)
+    kp, kv = gains(params or arm.scenario.controller, arm.scenario.team, 1)
     if not arm.mobile:
         kp, kv = kp[3:], kv[3:]
     return PdGravityLaw(kp, kv, arm.q_indices, arm.v_indices)
@@ -240,7 +240,8 @@ def sample_initial_states(
     """(q0, v0) pairs: uniform errors around `arm.q_nominal` (rad; base m, m, rad) kept `margin`
     inside the joint limits, and uniform initial velocities up to `speed` (rad/s or m/s)."""
     rng = np.random.default_rng(seed)
-    scale = np.concatenate([base_error, np.full(7, joint_error)]) if arm.mobile else np.full(7, joint_error)
+    joints = np.full(arm_model(arm.scenario.team).n_joints, joint_error)
+    scale = np.concatenate([base_error, joints]) if arm.mobile else joints
     lo, hi = arm.q_limits
     out = []
     for _ in range(count):

@@ -30,15 +30,23 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, PassThrough
 
-from mmtrack.config.scenario import ControllerParams
+from mmtrack.config.scenario import ControllerParams, ScenarioError, TeamSpec
+from mmtrack.model.arms import arm_model
 from mmtrack.model.team import Team
 
 
-def gains(params: ControllerParams, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
-    """Diagonals of K_p and K_v for all robots, paper order [base x, y, yaw, arm 1..7] per robot."""
+def gains(params: ControllerParams, team: TeamSpec, n_robots: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonals of K_p and K_v for the team's first `n_robots` robots (default all), paper order
+    [base x, y, yaw, arm 1..n] per robot. Raises ScenarioError when the arm gains do not match `team.arm`."""
+    arm = arm_model(team)
+    for name in ("kp_arm", "kv_arm"):
+        if len(getattr(params, name)) != arm.n_joints:
+            raise ScenarioError(f"controller.{name}", f"{len(getattr(params, name))} gains for the "
+                                f"{arm.name}'s {arm.n_joints} joints (team.arm)")
     kp = np.concatenate([params.kp_base, params.kp_arm])
     kv = np.concatenate([params.kv_base, params.kv_arm])
-    return np.tile(kp, n_robots), np.tile(kv, n_robots)
+    n = team.n_robots if n_robots is None else n_robots
+    return np.tile(kp, n), np.tile(kv, n)
 
 
 def scaled_params(params: ControllerParams, kp_scale: float = 1.0, kv_scale: float | None = None) -> ControllerParams:
@@ -161,13 +169,13 @@ class PdGravityController(Diagram):
         self._q_idx = team.q_indices
         self._v_idx = team.v_indices
         self._u_idx = team.actuator_indices
-        self.kp, self.kv = gains(params, team.n)
+        self.kp, self.kv = gains(params, team.scenario.team)
         self.implicit = params.pd_implementation == "implicit"
         self._feedforward = params.object_weight_feedforward
         base = team.scenario.team.base
         self.differential = base.drive == "differential"
         self._drive_limit = base.drive_force_limit
-        self._xy = 10 * np.arange(team.n)[:, None] + np.array([0, 1])  # (N, 2) base x, y in paper order
+        self._xy = np.array([s.start for s in team.slices])[:, None] + np.array([0, 1])  # (N, 2) base x, y
         plant, builder = team.plant, DiagramBuilder()
         q_des = builder.AddSystem(PassThrough(len(self._q_idx)))
         builder.ExportInput(q_des.get_input_port(), "q_des")
@@ -214,13 +222,13 @@ class PdGravityController(Diagram):
             builder.Connect(source, mux.get_input_port(0))
             builder.ExportInput(mux.get_input_port(1), "measurement_error")
             source = mux.get_output_port(0)
-        for r in self._team.robots:
+        for r, rows in zip(self._team.robots, self._team.slices):
             order = np.argsort(r.actuator_indices)  # paper order -> the model's actuator order
-            D = np.zeros((20, n))
-            D[np.arange(10), 10 * r.index + order] = 1.0
+            D = np.zeros((2 * r.n_q, n))
+            D[np.arange(r.n_q), rows.start + order] = 1.0
             if measured:
-                D_v = np.zeros((20, n))
-                D_v[10 + np.arange(10), 10 * r.index + order] = 1.0
+                D_v = np.zeros((2 * r.n_q, n))
+                D_v[r.n_q + np.arange(r.n_q), rows.start + order] = 1.0
                 D = np.hstack([D, -D, -D_v])
             desired = builder.AddSystem(MatrixGain(D))
             builder.Connect(source, desired.get_input_port())

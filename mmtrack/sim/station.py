@@ -51,7 +51,7 @@ class Station(Diagram):
         self.q0 = np.asarray(q0, float).copy()
         # The implicit form's PD terms are the plant's own actuator controllers: their gains are set here.
         implicit = scenario.controller.pd_implementation == "implicit"
-        pd_gains = gains(scenario.controller, scenario.team.n_robots) if implicit else None
+        pd_gains = gains(scenario.controller, scenario.team) if implicit else None
         self.team: Team = add_team(builder, scenario, self.q0, collision=collision, visual=visual,
                                    plant_config=scenario.simulation.plant, pd_gains=pd_gains)
         self.plant, self.scene_graph = self.team.plant, self.team.scene_graph

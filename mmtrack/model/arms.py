@@ -1,0 +1,32 @@
+"""The arm models (`ArmModel`) by name, as `team.arm` names them, and the sizes of a robot's coordinates.
+
+A robot's generalised coordinates in the paper's order are q_i = [b_x, b_y, yaw, θ_1..θ_n]: its base's
+`BASE_JOINTS` then its arm's joints, n_q = 3 + n (`robot_sizes`). The team's vectors stack them robot by
+robot (`robot_slices`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mmtrack.config.scenario import TeamSpec
+from mmtrack.model.arm_model import ArmModel
+from mmtrack.model.panda import PANDA
+
+ARMS: dict[str, ArmModel] = {PANDA.name: PANDA}  # its keys are config.scenario.ARM_NAMES (tests/test_arms.py)
+BASE_JOINTS = ("base_x", "base_y", "base_yaw")  # a mobile base's planar joints: m, m, rad
+
+
+def arm_model(team: TeamSpec) -> ArmModel:
+    """The ArmModel of the team's `team.arm`."""
+    return ARMS[team.arm]
+
+
+def robot_sizes(team: TeamSpec) -> list[int]:
+    """Each robot's number of coordinates n_q = 3 + its arm's joints."""
+    return [len(BASE_JOINTS) + arm_model(team).n_joints] * team.n_robots
+
+
+def robot_slices(team: TeamSpec) -> list[slice]:
+    """Robot i's coordinates in the team's stacked vectors (robot-major paper order), from each robot's n_q."""
+    ends = np.cumsum(robot_sizes(team))
+    return [slice(int(e - n), int(e)) for e, n in zip(ends, robot_sizes(team))]
