@@ -46,7 +46,7 @@ def check_scenario(scenario: Scenario) -> list[str]:
     lines = [
         f"scenario {s.name!r}: workspace x {list(s.workspace.x)}, y {list(s.workspace.y)} m, "
         f"{len(s.obstacles)} obstacles",
-        f"team: {team.n} mobile Pandas, formation radius {s.team.formation_radius} m, grasp {s.team.grasp_model}; "
+        f"team: {team.n} mobile {s.team.arm} arms, formation radius {s.team.formation_radius} m, grasp {s.team.grasp_model}; "
         f"object {list(s.object.size)} m, {s.object.mass} kg at {list(s.object.start)}",
         f"initial configuration: grasps reached, min base gap {gaps.min():.2f} m"
         + (f", nearest obstacle {nearest.distance:.2f} m ({nearest.name_a} to {nearest.name_b})"

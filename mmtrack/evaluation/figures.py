@@ -234,8 +234,8 @@ def fig_snapshots(scenario: Scenario, team: Team, t: np.ndarray, q: np.ndarray, 
         for r in team.robots:
             b = q[k][r.q_indices[:2]]
             ax.add_patch(Circle(b, scenario.team.base.radius, fc=(0.3, 0.3, 0.32, 0.6), ec="k"))
-            pts = [plant.GetBodyByName(f"panda_link{j}", r.model).EvalPoseInWorld(ctx).translation()[:2]
-                   for j in range(8)]
+            links = [r.joints[3].parent_body()] + [j.child_body() for j in r.joints[3:]]  # the arm's chain
+            pts = [body.EvalPoseInWorld(ctx).translation()[:2] for body in links]
             pts.append(r.E.CalcPoseInWorld(ctx).translation()[:2])
             ax.plot(*np.array(pts).T, "-o", color="0.15", ms=2, lw=1.5)
         p = X_WO.translation()

@@ -5,7 +5,7 @@ Disturbance: `perturbations.input_disturbance` of the scenario (`mmtrack.sim.per
 same bound w_bar on every coordinate of every robot, |w_k(t)| <= w_bar (N*m per arm joint and base yaw,
 N per base x / y), entering the real team's plant beside the actuation (the effort limits clamp tau, not w).
 
-Groups, per robot (paper order): `arm` (joints 1..7, rad), `base_xy` (m), `base_yaw` (rad). A group's
+Groups, per robot (paper order): `arm` (its joints 1..n, rad), `base_xy` (m), `base_yaw` (rad). A group's
 value is the largest over the robots of the 2-norm of its coordinates (rad/s, m/s for edot).
 
 Prediction (`team_linear_model`, `predict`): notebook 05's linearised loop M eddot + D edot + K e = w,
@@ -48,12 +48,13 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack.config.scenario import ControllerParams, InputDisturbanceParams, Scenario
 from mmtrack.core.disturbances import SinusoidalDisturbance
 from mmtrack.evaluation.lyapunov import LinearModel, TeamRun, simulate_team, sinusoid_peak_norm
+from mmtrack.model.arms import robot_slices
 from mmtrack.model.initial import initial_configuration
 from mmtrack.model.team import Team, add_team
 from mmtrack.sim.control import gains
 from mmtrack.sim.perturbations import input_disturbance
 
-GROUPS: dict[str, np.ndarray] = {"arm": np.arange(3, 10), "base_xy": np.arange(0, 2), "base_yaw": np.array([2])}
+GROUPS = ("arm", "base_xy", "base_yaw")
 UNITS = {"arm": "rad", "base_xy": "m", "base_yaw": "rad"}
 SATURATED = 1.0 - 1e-6  # |tau| at or above this share of its limit counts as at the limit
 
@@ -62,22 +63,23 @@ SATURATED = 1.0 - 1e-6  # |tau| at or above this share of its limit counts as at
 class TeamModel:
     """The team's linearised closed loop on the plant's velocities (robots and object), `robot_v`
     the robots' coordinates in it, `kp` and `kv` (joint damping included) the law's gains on them
-    (10 N, each, robot-major paper order)."""
+    (robot-major paper order, robot i's at `slices[i]`)."""
 
     linear: LinearModel
     robot_v: np.ndarray
     kp: np.ndarray
     kv: np.ndarray
+    slices: list[slice]
 
     def robot(self, i: int) -> LinearModel:
         """Robot i alone (notebook 05's single-robot loop): its own block of M, its gains, no grasp."""
-        r = slice(10 * i, 10 * i + 10)
+        r = self.slices[i]
         v = self.robot_v[r]
         return LinearModel(self.linear.M[np.ix_(v, v)], self.kp[r], self.kv[r])
 
     @property
     def n_robots(self) -> int:
-        return len(self.robot_v) // 10
+        return len(self.slices)
 
 
 def team_linear_model(scenario: Scenario, params: ControllerParams | None = None,
@@ -105,19 +107,26 @@ def team_linear_model(scenario: Scenario, params: ControllerParams | None = None
         delta = J_E - J_G
         K += delta.T @ K_b @ delta
         D += delta.T @ D_b @ delta
-    return TeamModel(LinearModel(plant.CalcMassMatrix(ctx), K, D), idx, kp, kv + damping)
+    return TeamModel(LinearModel(plant.CalcMassMatrix(ctx), K, D), idx, kp, kv + damping, team.slices)
 
 
-def _group_norms(x: np.ndarray, n_robots: int) -> dict[str, float]:
-    """Per group, the largest over robots of the 2-norm of x's (10 N,) coordinates in it."""
-    per_robot = np.abs(x).reshape(n_robots, 10)
-    return {g: float(np.max(np.linalg.norm(per_robot[:, c], axis=1))) for g, c in GROUPS.items()}
+def _group_columns(rows: slice) -> dict[str, np.ndarray]:
+    """Each group's coordinates of the robot at `rows` of the team's stacked vectors."""
+    return {"arm": np.arange(rows.start + 3, rows.stop), "base_xy": rows.start + np.arange(0, 2),
+            "base_yaw": np.array([rows.start + 2])}
 
 
-def _group_peaks(z: np.ndarray, n_robots: int) -> dict[str, float]:
+def _group_norms(x: np.ndarray, slices: list[slice]) -> dict[str, float]:
+    """Per group, the largest over robots (at `slices` of x) of the 2-norm of x's coordinates in it."""
+    x = np.abs(x)
+    columns = [_group_columns(r) for r in slices]
+    return {g: float(max(np.linalg.norm(x[c[g]], axis=0) for c in columns)) for g in GROUPS}
+
+
+def _group_peaks(z: np.ndarray, slices: list[slice]) -> dict[str, float]:
     """Per group, the largest over robots of the peak 2-norm of a sinusoidal response of complex amplitude z."""
-    z = z.reshape(n_robots, 10)
-    return {g: max(sinusoid_peak_norm(z[i, c]) for i in range(n_robots)) for g, c in GROUPS.items()}
+    columns = [_group_columns(r) for r in slices]
+    return {g: max(sinusoid_peak_norm(z[c[g]]) for c in columns) for g in GROUPS}
 
 
 def disturbance_params(kind: str, w_bar: float, frequency_hz: float = 1.0,
@@ -140,39 +149,41 @@ def predict(model: TeamModel, scenario: Scenario, kind: str, frequency_hz: float
     group: `predicted`, `predicted_edot` (the peak-to-peak bounds of e and edot for any w), `expected`,
     `expected_edot` (the linear loop's value for this `kind`'s signal; NaN for band_limited) and
     `predicted_robot` (the single-robot bound of e, no grasp)."""
-    lin, idx, n = model.linear, model.robot_v, model.n_robots
+    lin, idx, slices = model.linear, model.robot_v, model.slices
     nv = len(lin.M)
     l1 = lin.impulse_l1_state()[:, idx].sum(axis=1)  # |w_k| <= 1 on every robot coordinate
-    bound_e, bound_edot = _group_norms(l1[idx], n), _group_norms(l1[nv + idx], n)
+    bound_e, bound_edot = _group_norms(l1[idx], slices), _group_norms(l1[nv + idx], slices)
     w = input_disturbance(_with_disturbance(scenario, disturbance_params(kind, 1.0, frequency_hz, bandwidth_hz)
-                                            ).perturbations, n)
+                                            ).perturbations, scenario.team)
     full = np.zeros(nv)
     expected = expected_edot = dict.fromkeys(GROUPS, np.nan)
     if kind == "constant":
         full[idx] = w(0.0)
-        expected, expected_edot = _group_norms(lin.steady_error(full)[idx], n), dict.fromkeys(GROUPS, 0.0)
+        expected, expected_edot = _group_norms(lin.steady_error(full)[idx], slices), dict.fromkeys(GROUPS, 0.0)
     elif kind == "sinusoidal":
         full[idx], phase = w.amplitude, np.zeros(nv)
         phase[idx] = w.phase
         z = lin.sinusoid_response(SinusoidalDisturbance(full, w.frequency_hz, phase))[idx]
-        expected, expected_edot = _group_peaks(z, n), _group_peaks(2j * np.pi * w.frequency_hz * z, n)
-    robot = [_group_norms(model.robot(i).impulse_l1().sum(axis=1), 1) for i in range(n)]
+        expected, expected_edot = _group_peaks(z, slices), _group_peaks(2j * np.pi * w.frequency_hz * z, slices)
+    robot = [_group_norms(model.robot(i).impulse_l1().sum(axis=1), [slice(0, rows.stop - rows.start)])
+             for i, rows in enumerate(slices)]
     return pd.DataFrame([dict(group=g, predicted=bound_e[g], predicted_edot=bound_edot[g], expected=expected[g],
                               expected_edot=expected_edot[g], predicted_robot=max(r[g] for r in robot))
                          for g in GROUPS])
 
 
 def _effort_limits(team: Team) -> np.ndarray:
-    """The actuators' effort limits (N*m or N), robot-major paper order (10 N,)."""
+    """The actuators' effort limits (N*m or N), robot-major paper order."""
     plant = team.plant
     return np.array([plant.get_joint_actuator(JointActuatorIndex(int(i))).effort_limit()
                      for i in team.actuator_indices])
 
 
-def _saturated_share(run: TeamRun, limits: np.ndarray, n_robots: int) -> dict[str, float]:
+def _saturated_share(run: TeamRun, limits: np.ndarray, slices: list[slice]) -> dict[str, float]:
     """Per group, the share of samples (after t = 0) with some actuator of the group at its limit."""
-    at = (np.abs(run.tau[1:]) >= SATURATED * limits).reshape(len(run.t) - 1, n_robots, 10)
-    return {g: float(at[:, :, c].any(axis=(1, 2)).mean()) for g, c in GROUPS.items()}
+    at = np.abs(run.tau[1:]) >= SATURATED * limits
+    cols = {g: np.concatenate([_group_columns(r)[g] for r in slices]) for g in GROUPS}
+    return {g: float(at[:, cols[g]].any(axis=1).mean()) for g in GROUPS}
 
 
 def measure(scenario: Scenario, w_bars: list[float], kind: str, duration: float = 3.0, settle: float = 1.0,
@@ -183,7 +194,7 @@ def measure(scenario: Scenario, w_bars: list[float], kind: str, duration: float 
     and `e_undisturbed` (the undisturbed run's own error max |q_0 - r| over the same window). The team
     holds still (`amplitude` 0) or translates by `amplitude` m along x over 4 s (`simulate_team`)."""
     q0 = initial_configuration(scenario) if q0 is None else q0
-    n = scenario.team.n_robots
+    slices = robot_slices(scenario.team)
 
     def run(w_bar: float) -> TeamRun:
         params = disturbance_params(kind, w_bar, frequency_hz, bandwidth_hz)
@@ -193,13 +204,13 @@ def measure(scenario: Scenario, w_bars: list[float], kind: str, duration: float 
     base = run(0.0)
     limits = _effort_limits(add_team(DiagramBuilder(), scenario, q0, collision="none"))
     window = base.t >= settle - 1e-9
-    own = [_group_norms(x, n) for x in (base.q - base.q_ref)[window]]
+    own = [_group_norms(x, slices) for x in (base.q - base.q_ref)[window]]
     rows = []
     for w_bar in w_bars:
         r = run(w_bar)  # w_bar 0 too: a second undisturbed run, which must give the same samples
-        e = [_group_norms(x, n) for x in (r.q - base.q)[window]]
-        edot = [_group_norms(x, n) for x in (r.v - base.v)[window]]
-        sat = _saturated_share(r, limits, n)
+        e = [_group_norms(x, slices) for x in (r.q - base.q)[window]]
+        edot = [_group_norms(x, slices) for x in (r.v - base.v)[window]]
+        sat = _saturated_share(r, limits, slices)
         rows += [dict(w_bar=w_bar, group=g, measured=max(x[g] for x in e), measured_edot=max(x[g] for x in edot),
                       saturated_share=sat[g], e_undisturbed=max(x[g] for x in own)) for g in GROUPS]
     return pd.DataFrame(rows)

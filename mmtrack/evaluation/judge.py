@@ -19,6 +19,8 @@ import pandas as pd
 from mmtrack.config.scenario import Scenario
 from mmtrack.core.geometry import closest_points, gap_crossings
 from mmtrack.core.hold import held_values
+from mmtrack.model.arm_model import ArmModel
+from mmtrack.model.arms import BASE_JOINTS
 from mmtrack.model.formation import team_radius
 from mmtrack.model.proximity import Proximity
 from mmtrack.model.team import Team
@@ -116,31 +118,43 @@ def grasp_stretch(team: Team, q: np.ndarray) -> np.ndarray:
     return out
 
 
-# Joint groups of the actuation report, as offsets into each robot's paper-order coordinates.
-JOINT_GROUPS = {"base_xy": (0, 1), "base_yaw": (2,), "arm_joints_1_4": (3, 4, 5, 6), "arm_joints_5_7": (7, 8, 9)}
-JOINT_NAMES = ("base_x", "base_y", "base_yaw") + tuple(f"joint{j}" for j in range(1, 8))
+def joint_groups(arm: ArmModel) -> dict[str, tuple[int, ...]]:
+    """Joint groups of the actuation report, as offsets into a robot's paper-order coordinates: the base's
+    x, y and its yaw, then the arm's joints in runs of equal effort limit, `arm_joints_{first}_{last}` (the
+    Panda's: joints 1-4 at 87 N*m, 5-7 at 12 N*m)."""
+    groups, effort, first = {"base_xy": (0, 1), "base_yaw": (2,)}, arm.limits.effort, 0
+    for j in range(1, arm.n_joints + 1):
+        if j == arm.n_joints or effort[j] != effort[first]:
+            groups[f"arm_joints_{first + 1}_{j}"] = tuple(range(len(BASE_JOINTS) + first, len(BASE_JOINTS) + j))
+            first = j
+    return groups
 
 
 @dataclass
 class Actuation:
-    """Torques at the IK rate, (A, 10 N) robot-major paper order, N or N*m: `commanded` is the
+    """Torques at the IK rate, (A, sum of n_q) robot-major paper order, N or N*m: `commanded` is the
     law eq_passage:control asks at each sample (with the target held over the step before),
-    `applied` what the plant applied (its actuators' effort limits `limit` (10 N,) included)."""
+    `applied` what the plant applied (its actuators' effort limits `limit` included); robot i's
+    columns are `slices[i]`, its arm `arms[i]`."""
 
     t: np.ndarray
     commanded: np.ndarray
     applied: np.ndarray
     limit: np.ndarray
+    slices: list[slice]
+    arms: list[ArmModel]
 
     def summary(self) -> dict:
         """Per joint group: its effort limits, the share of samples at which some joint of the group
         is at its limit, and the largest commanded / limit ratio."""
-        n = len(self.limit) // 10
         at_limit = np.abs(self.applied) >= self.limit * (1 - 1e-9)
         ratio = np.abs(self.commanded) / self.limit
+        columns: dict[str, list[int]] = {}
+        for rows, arm in zip(self.slices, self.arms):
+            for name, offsets in joint_groups(arm).items():
+                columns.setdefault(name, []).extend(rows.start + o for o in offsets)
         out = {}
-        for name, offsets in JOINT_GROUPS.items():
-            cols = [10 * i + o for i in range(n) for o in offsets]
+        for name, cols in columns.items():
             out[name] = {
                 "effort_limit": sorted({float(v) for v in self.limit[cols]}),
                 "at_limit_share": float(at_limit[:, cols].any(axis=1).mean()) if len(self.t) else 0.0,
@@ -151,10 +165,11 @@ class Actuation:
     def frame(self) -> pd.DataFrame:
         """actuation.csv: t, then robot{i}_{joint}_commanded and _applied."""
         cols = {"t": self.t}
-        for i in range(len(self.limit) // 10):
-            for j, name in enumerate(JOINT_NAMES):
-                cols[f"robot{i}_{name}_commanded"] = self.commanded[:, 10 * i + j]
-                cols[f"robot{i}_{name}_applied"] = self.applied[:, 10 * i + j]
+        for i, (rows, arm) in enumerate(zip(self.slices, self.arms)):
+            names = BASE_JOINTS + tuple(f"joint{j}" for j in range(1, arm.n_joints + 1))
+            for j, name in enumerate(names):
+                cols[f"robot{i}_{name}_commanded"] = self.commanded[:, rows.start + j]
+                cols[f"robot{i}_{name}_applied"] = self.applied[:, rows.start + j]
         return pd.DataFrame(cols)
 
 
@@ -170,7 +185,8 @@ def actuation(result: ClosedLoopResult) -> Actuation:
     x = result.x[np.clip(np.searchsorted(result.t, t - 1e-9), 0, len(result.t) - 1)]
     q_des = held_values(np.maximum(t - 1e-9, 0.0), ik_t, ik_q)  # the update at t_k follows the step ending at t_k
     commanded = np.array([controller.torques(xk, qk) for xk, qk in zip(x, q_des)]).reshape(len(t), len(u_idx))
-    return Actuation(t, commanded, result.actuation[:, u_idx], team.plant.GetEffortUpperLimits()[u_idx])
+    return Actuation(t, commanded, result.actuation[:, u_idx], team.plant.GetEffortUpperLimits()[u_idx], team.slices,
+                     [r.arm for r in team.robots])
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ team-sag studies (the team on `mmtrack.sim.station`).
 
 The law is pluggable (`mmtrack.sim.control.ControlLaw`): any object with diagonal gains `kp`, `kv`
 (which define V_i and the bound) and `__call__(plant, context, q_des) -> tau`. Units: rad, m,
-N*m, N; vectors are in the paper's coordinate order [base x, y, yaw, joints 1..7] (fixed base:
-joints 1..7).
+N*m, N; vectors are in the paper's coordinate order [base x, y, yaw, joints 1..n] (fixed base:
+joints 1..n).
 """
 from __future__ import annotations
 
@@ -366,8 +366,9 @@ def multirate_study(
     PD's velocity lag); tau_max = peak |tau| (N*m or N).
     """
     duration = period if duration is None else duration
-    amp = (np.concatenate([np.full(3, base_amplitude), np.full(7, joint_amplitude)]) if arm.mobile
-           else np.full(7, joint_amplitude))
+    n_joints = arm.n - 3 if arm.mobile else arm.n
+    amp = (np.concatenate([np.full(3, base_amplitude), np.full(n_joints, joint_amplitude)]) if arm.mobile
+           else np.full(n_joints, joint_amplitude))
     ref = smooth_reference(arm.q_nominal, amp, period)
     rows = []
     for s in gain_scales:
@@ -401,7 +402,7 @@ def multirate_study(
 class TeamRun:
     """Samples of a team simulation: t (K,), joint error ||q - r(t)||_2 (K,), object position
     p_O and its reference (K, 3), world frame (m); the robots' q, its reference r(t) (`q_ref`), v and
-    the actuation tau the plant applied over the step before (effort limits included), (K, 10 N) each,
+    the actuation tau the plant applied over the step before (effort limits included), (K, sum of n_q) each,
     robot-major paper order."""
 
     t: np.ndarray
@@ -435,7 +436,7 @@ def simulate_team(
     station = builder.AddSystem(make_station(scenario, q0, collision="none"))
     team, plant = station.team, station.plant
     shift = np.zeros(len(q0))
-    shift[0::10] = amplitude  # base_x of every robot, paper order
+    shift[[rows.start for rows in team.slices]] = amplitude  # base_x of every robot, paper order
     ref = smooth_reference(q0, shift, period)
     held = add_held_reference(builder, ref, len(q0), update_rate_hz)
     builder.Connect(held.output_port, station.GetInputPort("q_des"))

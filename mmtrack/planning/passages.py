@@ -150,7 +150,7 @@ class StaticBound:
     width: float  # m, narrowest width with a static configuration found (the bound)
     infeasible: float  # m, the widest width tried without one (the bisection's lower end)
     station: float  # m, x in P of the object's centre where the bound binds
-    # The binding configuration (10 N,): robot-major [b_x, b_y, yaw, theta_1..7], in P moved to the object's centre
+    # The binding configuration (N n_q,): robot-major [b_x, b_y, yaw, theta_1..n], in P moved to the object's centre
     q: np.ndarray | None = field(repr=False)
     offset: float = 0.0  # m, the object's centre above the lower piece at that width
     passage: Passage | None = field(default=None, repr=False)

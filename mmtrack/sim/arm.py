@@ -240,7 +240,7 @@ def sample_initial_states(
     """(q0, v0) pairs: uniform errors around `arm.q_nominal` (rad; base m, m, rad) kept `margin`
     inside the joint limits, and uniform initial velocities up to `speed` (rad/s or m/s)."""
     rng = np.random.default_rng(seed)
-    joints = np.full(arm_model(arm.scenario.team).n_joints, joint_error)
+    joints = np.full(arm.n - 3 if arm.mobile else arm.n, joint_error)
     scale = np.concatenate([base_error, joints]) if arm.mobile else joints
     lo, hi = arm.q_limits
     out = []

@@ -74,7 +74,7 @@ class Fault:
 
 @dataclass(frozen=True, eq=False)
 class IKStep:
-    """One IK update: its index k, time t = k / ik.rate_hz (s), the held target q_des (10 N,
+    """One IK update: its index k, time t = k / ik.rate_hz (s), the held target q_des (N n_q,
     robot-major paper order; read-only once an `IKPipeline` hands it out) and the solve's record
     (None for k = 0, the initial configuration); `fault` when the solve raised (q_des is then the
     previous target, the record flagged); `dropped` when the update was lost on its way to the hold
@@ -118,7 +118,7 @@ def _held_record(t_k: float, q_prev: np.ndarray, reason: str, wall_time: float) 
 
 def solve_step(solver: OnlineIK, plan: PlanSamples, k: int, q_prev: np.ndarray) -> IKStep:
     """IK update k: eq_passage:ik at t_k = k / ik.rate_hz on the plan at t_k, warm-started from q_prev
-    (10 N,). A solve that raises holds q_prev: a flagged record and the step's `fault`."""
+    (N n_q,). A solve that raises holds q_prev: a flagged record and the step's `fault`."""
     t_k = k / solver.scenario.ik.rate_hz
     x_od, b_ref, yaw_ref = plan.at(t_k)
     t0 = time.perf_counter()
@@ -199,7 +199,7 @@ class IKPipeline:
         return None if self._proc is None else self._proc.pid
 
     def get(self, k: int, q_prev: np.ndarray) -> IKStep:
-        """Step k (1 <= k < n_steps) warm-started from the previous target q_prev (10 N,), blocking
+        """Step k (1 <= k < n_steps) warm-started from the previous target q_prev (N n_q,), blocking
         until it is solved."""
         return self.answer(k, q_prev)[0]
 
@@ -310,7 +310,7 @@ class IKPipeline:
 class IKUpdate(LeafSystem):
     """The IK at the pipeline's rate, its state in the context:
 
-    - discrete q_des (10 N,), the held target: the zero-order hold that feeds eq_passage:control
+    - discrete q_des (N n_q,), the held target: the zero-order hold that feeds eq_passage:control
       between updates (output `q_des`; q0 in a fresh context);
     - abstract `IKLog`, the updates so far (step 0, the initial configuration, in a fresh context).
 

@@ -136,7 +136,7 @@ class PdGravityController(Diagram):
     """eq_passage:control for the whole team.
 
     Input `state`: the plant's full state [q; v]. Input `q_des`: the robots' desired
-    coordinates (10 N, robot-major, paper order). Output `actuation`: the plant's actuation
+    coordinates (N n_q, robot-major, paper order). Output `actuation`: the plant's actuation
     vector. With `pd_implementation: implicit` the K_p, K_v terms are the plant's own
     joint-actuator PD controllers (the station gives `add_team` their gains, `gains`): `actuation` then
     carries only g(q), and one output `desired_state_i` per robot gives [q_des_i; 0] in that
@@ -213,7 +213,7 @@ class PdGravityController(Diagram):
 
     def _add_desired_states(self, builder: DiagramBuilder, q_des: PassThrough, measured: bool) -> None:
         """The outputs desired_state_i, [q_des_i; 0] in robot i's actuator order; `measured`: minus the
-        input `measurement_error` [e_q; e_v] (20 N,, paper order), [q_des_i - e_q,i; -e_v,i], so that the
+        input `measurement_error` [e_q; e_v] (2 N n_q, paper order), [q_des_i - e_q,i; -e_v,i], so that the
         plant's PD terms -K_p (q - q_d) - K_v (v - v_d) act on the reading q + e_q, v + e_v."""
         n = len(self._q_idx)
         source = q_des.get_output_port()
@@ -235,7 +235,7 @@ class PdGravityController(Diagram):
             builder.ExportOutput(desired.get_output_port(), f"desired_state_{r.index}")
 
     def torques(self, x: np.ndarray, q_des: np.ndarray, drive_limit: float = math.inf) -> np.ndarray:
-        """tau (10 N,) of eq_passage:control at plant state x, paper order (the whole law; a differential
+        """tau (N n_q,) of eq_passage:control at plant state x, paper order (the whole law; a differential
         base's x, y: its drive along the heading, clipped to `drive_limit` N)."""
         self._plant.SetPositionsAndVelocities(self._context, x)
         tau = pd_gravity_torques(self._plant, self._context, q_des, self.kp, self.kv, self._q_idx, self._v_idx)
@@ -247,7 +247,7 @@ class PdGravityController(Diagram):
         return tau
 
     def _drive(self, x: np.ndarray, q_des: np.ndarray, limit: float) -> np.ndarray:
-        """`drive_forces` of every base at plant state x and targets q_des (10 N,): (N, 2) N."""
+        """`drive_forces` of every base at plant state x and targets q_des (N n_q,): (N, 2) N."""
         q, v = x[self._q_idx], x[self._plant.num_positions() + self._v_idx]
         return drive_forces(q[self._xy], v[self._xy], q[self._xy[:, 0] + 2], q_des[self._xy], self.kp[:2],
                             self.kv[:2], limit)
@@ -259,7 +259,7 @@ class PdGravityController(Diagram):
         return u
 
     def actuation(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
-        """The `actuation` output at plant state x and targets q_des (10 N,), by actuator index:
+        """The `actuation` output at plant state x and targets q_des (N n_q,), by actuator index:
         g(q) (and the feed-forward, and a differential base's drive) in the implicit form, whose PD terms
         the plant adds; the whole law in the explicit form."""
         if self.implicit:

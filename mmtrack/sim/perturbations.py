@@ -34,8 +34,9 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from mmtrack.config.scenario import PerturbationsParams
+from mmtrack.config.scenario import PerturbationsParams, TeamSpec
 from mmtrack.core.disturbances import Disturbance, make_disturbance
+from mmtrack.model.arms import robot_sizes
 from mmtrack.model.team import Team
 
 # Random streams of one `perturbations.seed`, one per kind.
@@ -47,10 +48,10 @@ def _stream_seed(seed: int, stream: int) -> int:
     return int(np.random.SeedSequence((seed, stream)).generate_state(1)[0])
 
 
-def input_disturbance(params: PerturbationsParams, n_robots: int) -> Disturbance | None:
-    """The section's w(t) on the robots' coordinates (10 N,, robot-major paper order), None when it is off."""
+def input_disturbance(params: PerturbationsParams, team: TeamSpec) -> Disturbance | None:
+    """The section's w(t) on the robots' coordinates (robot-major paper order), None when it is off."""
     d = params.input_disturbance
-    bounds = np.tile([d.base_xy, d.base_xy, d.base_yaw] + [d.joints] * 7, n_robots)
+    bounds = np.concatenate([[d.base_xy, d.base_xy, d.base_yaw] + [d.joints] * (n_q - 3) for n_q in robot_sizes(team)])
     if d.kind == "none" or not bounds.any():
         return None
     return make_disturbance(d.kind, len(bounds), bounds, frequency_hz=d.frequency_hz,
@@ -63,7 +64,7 @@ class Perturbations:
 
     def __init__(self, params: PerturbationsParams, team: Team, time_step: float):
         self.params, self.team, self.time_step = params, team, time_step
-        self.disturbance = input_disturbance(params, team.n)
+        self.disturbance = input_disturbance(params, team.scenario.team)
         push, steady = params.object_push, params.object_force
         self.pushes = push.duration_s > 0 and any(push.force + push.torque)
         self.wrench_on = self.pushes or any(steady.force + steady.torque)
@@ -88,13 +89,13 @@ class Perturbations:
         return F
 
     def noise(self, n: int) -> np.ndarray:
-        """The measurement noise of plant step n: [n_q; n_v] (20 N,), paper order, rad or m, rad/s or m/s."""
+        """The measurement noise of plant step n: [n_q; n_v] (2 N n_q,), paper order, rad or m, rad/s or m/s."""
         m = self.params.measurement
         std = np.repeat([m.position_std, m.velocity_std], len(self.team.q_indices))
         return std * np.random.default_rng((self.params.seed, _MEASUREMENT, n)).standard_normal(len(std))
 
     def measure(self, t: float, qv: np.ndarray) -> np.ndarray:
-        """The reading of the robots' [q; v] (20 N,, paper order) at t (s): noise of t's plant step, then
+        """The reading of the robots' [q; v] (2 N n_q, paper order) at t (s): noise of t's plant step, then
         quantisation (rounded to multiples of `position_step`, `velocity_step`)."""
         m, nq = self.params.measurement, len(self.team.q_indices)
         out = qv + self.noise(int(round(t / self.time_step)))
@@ -131,11 +132,13 @@ class Perturbations:
         p, t = self.params, self._steps(t_end)
         injected: dict[str, dict] = {}
         if self.disturbance is not None:
-            w = np.array([self.disturbance(tn) for tn in t]).reshape(len(t), self.team.n, 10)
+            w = np.abs(np.array([self.disturbance(tn) for tn in t]).reshape(len(t), -1))
+            starts = np.array([rows.start for rows in self.team.slices])
+            joints = np.concatenate([np.arange(rows.start + 3, rows.stop) for rows in self.team.slices])
             injected["input_disturbance"] = {
-                "plant_steps": len(t), "max_abs_base_xy_N": float(np.abs(w[..., :2]).max(initial=0.0)),
-                "max_abs_base_yaw_Nm": float(np.abs(w[..., 2]).max(initial=0.0)),
-                "max_abs_joints_Nm": float(np.abs(w[..., 3:]).max(initial=0.0))}
+                "plant_steps": len(t), "max_abs_base_xy_N": float(w[:, np.r_[starts, starts + 1]].max(initial=0.0)),
+                "max_abs_base_yaw_Nm": float(w[:, starts + 2].max(initial=0.0)),
+                "max_abs_joints_Nm": float(w[:, joints].max(initial=0.0))}
         if self.wrench_on:
             F = np.array([self.wrench(tn) for tn in t]).reshape(len(t), 6)
             injected["object_wrench"] = {
@@ -204,7 +207,7 @@ class ObjectWrench(LeafSystem):
 class MeasuredState(LeafSystem):
     """What the controller reads. Input `true_state`: the plant's [q; v]. Outputs `state`: the same with the
     robots' coordinates replaced by their reading (`Perturbations.measure`: rad or m, rad/s or m/s);
-    `error`: the reading minus the truth, [e_q; e_v] (20 N,, paper order)."""
+    `error`: the reading minus the truth, [e_q; e_v] (2 N n_q, paper order)."""
 
     def __init__(self, perturbations: Perturbations):
         super().__init__()

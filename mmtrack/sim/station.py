@@ -9,7 +9,7 @@ a Drake `VisualizationConfig`). Everything that simulates the team (the closed l
 simulation, the control analysis's team studies, the notebooks) uses it and talks to it through
 its named ports:
 
-    input  q_des            (10 N,) desired robot coordinates, robot-major paper order
+    input  q_des            (N n_q,) desired robot coordinates, robot-major paper order
     output state            the plant's state [q; v]
     output query_object     SceneGraph's QueryObject (signed distances, contacts)
     output contact_results  the plant's ContactResults of the last step
@@ -124,7 +124,7 @@ def _apply_generalized_forces(builder: DiagramBuilder, plant, forces: list[Outpu
 
 def make_station(scenario: Scenario, q0: np.ndarray, *, meshcat: Meshcat | None = None,
                  collision: Collision = "mesh", visual: Visual | None = None) -> Station:
-    """The station of `scenario` at the initial robot coordinates `q0` (10 N,; see
+    """The station of `scenario` at the initial robot coordinates `q0` (N n_q,; see
     `mmtrack.model.initial.initial_configuration`). `collision` picks the robots' collision geometry
     (the full meshes' convex hulls by default); `visual` defaults to the coarse meshes when a
     `meshcat` is given, else none."""
