@@ -81,6 +81,9 @@ UNITS = {
     "perturbations.timing.ik_latency_ms": "ms",
 }
 
+# Names a text field accepts beyond its type (checked by its section's validator).
+CHOICES = {"team.arm": scenario.ARM_NAMES}
+
 # The paper's symbols (equations by their printed numbers and LaTeX labels: (12) eq_passage:opt,
 # (13) eq_passage:ik, (14) eq_passage:control; sections as the project numbers them).
 SYMBOLS = {
@@ -232,12 +235,19 @@ def _filler(info: Any) -> Any:
     return None
 
 
+def _choices(path: str) -> str:
+    """The names `CHOICES` lists for the field at `path`, as a bound; '' if none."""
+    return "one of " + ", ".join(f"`{c}`" for c in CHOICES[path]) if path in CHOICES else ""
+
+
 def _refused(cls: type, name: str) -> str:
     """What `cls`'s own validation says of 0 (zeros for a tuple of numbers) at field `name`; '' if it takes it."""
     fields = cls.__pydantic_fields__
     t, _ = _strip(fields[name].annotation)
     if t in (int, float):
         probe: Any = 0
+    elif typing.get_origin(t) is tuple and typing.get_args(t)[1:] == (Ellipsis,):
+        probe = [0.0]
     elif typing.get_origin(t) is tuple and all(a in (int, float) for a in typing.get_args(t)):
         probe = [0.0] * len(typing.get_args(t))
     else:
@@ -316,7 +326,7 @@ def _walk(cls: type, prefix: str, title: str, text: str) -> Iterator[Section]:
             row.default = "see below" if _is_section(t) or _is_drake(t) else _inline(value)
         else:
             row.default = "—" if info.default is None and optional else _inline(info.default)
-        row.bound = row.bound or _refused(cls, name)
+        row.bound = row.bound or _refused(cls, name) or _choices(path)
         item = typing.get_args(t)[0] if typing.get_origin(t) is list else None
         if prefix == "obstacles[i]" and name in SHAPES:
             shape = SHAPES[name]

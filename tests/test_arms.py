@@ -9,8 +9,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.app.cli import main
-from mmtrack.config.scenario import ARM_NAMES, ScenarioError, load_scenario, scenario_from_dict
 from mmtrack.config.notebook import scenario_path
+from mmtrack.config.scenario import ARM_NAMES, ScenarioError, load_scenario, scenario_from_dict
 from mmtrack.model.arm_model import ArmModel
 from mmtrack.model.arms import ARMS, arm_model, robot_sizes, robot_slices
 from mmtrack.model.initial import initial_configuration
@@ -107,3 +107,13 @@ def test_arm_gains_of_the_wrong_length_name_the_field(quick):
     with pytest.raises(ScenarioError) as e:
         gains(short, quick.team)
     assert e.value.field == "controller.kp_arm" and "joints" in e.value.reason
+
+
+def test_cli_check_refuses_arm_gains_of_the_wrong_length(tmp_path, capsys):
+    data = yaml.safe_load(scenario_path("quick").read_text())
+    data.setdefault("controller", {})["kv_arm"] = [1.0] * 6
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "mmtrack: error: controller.kv_arm: 6 gains for the panda's 7 joints (team.arm)"

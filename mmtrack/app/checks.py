@@ -11,6 +11,7 @@ from mmtrack.model.initial import initial_configuration
 from mmtrack.model.proximity import Proximity, base_distances
 from mmtrack.model.team import add_team
 from mmtrack.planning.maps2 import plannability
+from mmtrack.sim.control import gains
 from mmtrack.task.spec import task_formula
 from mmtrack.task.stl import Formula, Waypoint, format_number, predicates, reach_predicates, waypoints
 
@@ -20,6 +21,7 @@ def check_scenario(scenario: Scenario) -> list[str]:
     initial configuration (reachable grasps, no collision, inside the workspace); return short
     summary lines. Raises ScenarioError naming the field."""
     s = scenario
+    gains(s.controller, s.team)  # one arm gain per joint of team.arm
     task_lines = check_task(s)
     builder = DiagramBuilder()
     team = add_team(builder, s, initial_configuration(s))  # raises for unreachable grasps
@@ -46,7 +48,8 @@ def check_scenario(scenario: Scenario) -> list[str]:
     lines = [
         f"scenario {s.name!r}: workspace x {list(s.workspace.x)}, y {list(s.workspace.y)} m, "
         f"{len(s.obstacles)} obstacles",
-        f"team: {team.n} mobile {s.team.arm} arms, formation radius {s.team.formation_radius} m, grasp {s.team.grasp_model}; "
+        f"team: {team.n} mobile {s.team.arm} arms, formation radius {s.team.formation_radius} m, "
+        f"grasp {s.team.grasp_model}; "
         f"object {list(s.object.size)} m, {s.object.mass} kg at {list(s.object.start)}",
         f"initial configuration: grasps reached, min base gap {gaps.min():.2f} m"
         + (f", nearest obstacle {nearest.distance:.2f} m ({nearest.name_a} to {nearest.name_b})"

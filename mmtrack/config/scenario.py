@@ -154,7 +154,7 @@ class BushingSpec:
 
 @dataclass(config=_STRICT)
 class TeamSpec:
-    """N mobile Pandas around the object (`mmtrack.model.formation`).
+    """N mobile manipulators (the arm of `arm` on a mobile base) around the object (`mmtrack.model.formation`).
 
     `formation: ring`: robot i's base starts at `formation_radius` from the object centre, at bearing
     `formation_angle_deg + 360 i / N`; its hand grasps the object's top face at `grasp_radius` from the
