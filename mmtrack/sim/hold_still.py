@@ -11,8 +11,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from mmtrack.config.scenario import Scenario
+from mmtrack.model.arm_model import Collision, Visual
 from mmtrack.model.initial import initial_configuration
-from mmtrack.model.panda import Collision, Visual
 from mmtrack.sim.station import Station, make_station
 
 

@@ -30,7 +30,7 @@ from pydrake.systems.primitives import Adder
 from pydrake.visualization import ApplyVisualizationConfig
 
 from mmtrack.config.scenario import Scenario
-from mmtrack.model.panda import Collision, Visual
+from mmtrack.model.arm_model import Collision, Visual
 from mmtrack.model.team import Team, add_team
 from mmtrack.sim.control import PdGravityController, gains
 from mmtrack.sim.perturbations import InputDisturbance, MeasuredState, ObjectWrench, Perturbations

@@ -26,8 +26,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import Scenario
+from mmtrack.model.arm_model import Visual
 from mmtrack.model.initial import initial_configuration
-from mmtrack.model.panda import Visual
 from mmtrack.model.team import Team, add_team
 
 if TYPE_CHECKING:  # IPython only in a notebook: imported where the displays are made
