@@ -21,9 +21,14 @@ def arm_model(team: TeamSpec) -> ArmModel:
     return ARMS[team.arm]
 
 
+def arm_models(team: TeamSpec) -> list[ArmModel]:
+    """Each robot's ArmModel in robot order (every robot carries `team.arm` today)."""
+    return [arm_model(team)] * team.n_robots
+
+
 def robot_sizes(team: TeamSpec) -> list[int]:
     """Each robot's number of coordinates n_q = 3 + its arm's joints."""
-    return [len(BASE_JOINTS) + arm_model(team).n_joints] * team.n_robots
+    return [len(BASE_JOINTS) + arm.n_joints for arm in arm_models(team)]
 
 
 def robot_slices(team: TeamSpec) -> list[slice]:

@@ -15,7 +15,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from mmtrack.config.scenario import IMPLICIT_BUSHING_RINGS, BushingSpec, Scenario, implicit_bushing_gains
 from mmtrack.model import formation
-from mmtrack.model.arms import arm_model
+from mmtrack.model.arms import arm_models
 
 
 def grasp_frames(scenario: Scenario) -> list[RigidTransform]:
@@ -24,12 +24,11 @@ def grasp_frames(scenario: Scenario) -> list[RigidTransform]:
     The orientation is the TCP's at the ready posture with the base facing the object, so
     the consistent initial configuration is near the arm's q_ready.
     """
-    R_BE = arm_model(scenario.team).R_L0E
     p_OG = formation.grasp_points_O(scenario)
     out = []
-    for theta, p in zip(formation.bearings(scenario), p_OG):
+    for arm, theta, p in zip(arm_models(scenario.team), formation.bearings(scenario), p_OG):
         R_OB = RotationMatrix.MakeZRotation(theta + math.pi)  # base x-axis towards the object
-        out.append(RigidTransform(R_OB @ R_BE, p))
+        out.append(RigidTransform(R_OB @ arm.R_L0E, p))
     return out
 
 

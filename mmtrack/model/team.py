@@ -40,7 +40,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
 from mmtrack.model.arm_model import ArmModel, Collision, Visual
-from mmtrack.model.arms import BASE_JOINTS, arm_model, robot_slices
+from mmtrack.model.arms import BASE_JOINTS, arm_models, robot_slices
 from mmtrack.model.grasp import bushing_legs, grasp_frames
 from mmtrack.model.obstacles import OBSTACLE_RGBA, obstacle_shape
 
@@ -181,12 +181,12 @@ def build_team(builder: DiagramBuilder, scenario: Scenario, collision: Collision
     obstacle_ids = _add_obstacles(plant, scenario, visual)
     floor_id = _add_floor(plant, scenario, visual)
     X_OG = grasp_frames(scenario)
-    arm = arm_model(scenario.team)
-    hands = [plant.GetBodyByName(arm.tcp_frame, model) for model, _, _ in parts]
+    arms = arm_models(scenario.team)
+    hands = [plant.GetBodyByName(arm.tcp_frame, model) for arm, (model, _, _) in zip(arms, parts)]
     _add_grasp(plant, scenario, physical, hands, obj, X_OG)
     plant.Finalize()
     plant.SetDefaultFloatingBaseBodyPose(obj, X_WO_start(scenario))
-    robots = [_robot_handles(plant, i, arm, model, joints, base) for i, (model, joints, base) in enumerate(parts)]
+    robots = [_robot_handles(plant, i, arms[i], model, joints, base) for i, (model, joints, base) in enumerate(parts)]
     team = Team(scenario, plant, scene_graph, robots, obj, X_OG, obstacle_ids)
     _filter_collisions(team, floor_id)
     _set_nominal_positions(team)
@@ -198,7 +198,7 @@ def _add_robot(plant: MultibodyPlant, scenario: Scenario, i: int, collision: Col
     """Robot i: its arm welded on top of its mobile base, the base's actuators and, given `pd_gains`
     (K_p, K_v of all the team's actuators, robot-major), its actuators' PD gains; returns (model instance,
     base joints, base body)."""
-    arm = arm_model(scenario.team)
+    arm = arm_models(scenario.team)[i]
     model = arm.add(plant, f"robot{i}", collision, visual)
     joints, base = add_mobile_base(plant, scenario, model, i)
     _register_base_geometry(plant, scenario, base, visual)

@@ -31,22 +31,22 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, PassThrough
 
 from mmtrack.config.scenario import ControllerParams, ScenarioError, TeamSpec
-from mmtrack.model.arms import arm_model
+from mmtrack.model.arms import arm_models
 from mmtrack.model.team import Team
 
 
 def gains(params: ControllerParams, team: TeamSpec, n_robots: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Diagonals of K_p and K_v for the team's first `n_robots` robots (default all), paper order
     [base x, y, yaw, arm 1..n] per robot. Raises ScenarioError when the arm gains do not match `team.arm`."""
-    arm = arm_model(team)
-    for name in ("kp_arm", "kv_arm"):
-        if len(getattr(params, name)) != arm.n_joints:
-            raise ScenarioError(f"controller.{name}", f"{len(getattr(params, name))} gains for the "
-                                f"{arm.name}'s {arm.n_joints} joints (team.arm)")
-    kp = np.concatenate([params.kp_base, params.kp_arm])
-    kv = np.concatenate([params.kv_base, params.kv_arm])
-    n = team.n_robots if n_robots is None else n_robots
-    return np.tile(kp, n), np.tile(kv, n)
+    arms = arm_models(team)[:n_robots]
+    for arm in arms:
+        for name in ("kp_arm", "kv_arm"):
+            if len(getattr(params, name)) != arm.n_joints:
+                raise ScenarioError(f"controller.{name}", f"{len(getattr(params, name))} gains for the "
+                                    f"{arm.name}'s {arm.n_joints} joints (team.arm)")
+    kp = np.concatenate([np.concatenate([params.kp_base, params.kp_arm]) for _ in arms])
+    kv = np.concatenate([np.concatenate([params.kv_base, params.kv_arm]) for _ in arms])
+    return kp, kv
 
 
 def scaled_params(params: ControllerParams, kp_scale: float = 1.0, kv_scale: float | None = None) -> ControllerParams:
