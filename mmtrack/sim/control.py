@@ -30,15 +30,23 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, PassThrough
 
-from mmtrack.config.scenario import ControllerParams
+from mmtrack.config.scenario import ControllerParams, ScenarioError, TeamSpec
+from mmtrack.model.arms import arm_models
 from mmtrack.model.team import Team
 
 
-def gains(params: ControllerParams, n_robots: int) -> tuple[np.ndarray, np.ndarray]:
-    """Diagonals of K_p and K_v for all robots, paper order [base x, y, yaw, arm 1..7] per robot."""
-    kp = np.concatenate([params.kp_base, params.kp_arm])
-    kv = np.concatenate([params.kv_base, params.kv_arm])
-    return np.tile(kp, n_robots), np.tile(kv, n_robots)
+def gains(params: ControllerParams, team: TeamSpec, n_robots: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonals of K_p and K_v for the team's first `n_robots` robots (default all), paper order
+    [base x, y, yaw, arm 1..n] per robot. Raises ScenarioError when the arm gains do not match `team.arm`."""
+    arms = arm_models(team)[:n_robots]
+    for arm in arms:
+        for name in ("kp_arm", "kv_arm"):
+            if len(getattr(params, name)) != arm.n_joints:
+                raise ScenarioError(f"controller.{name}", f"{len(getattr(params, name))} gains for the "
+                                    f"{arm.name}'s {arm.n_joints} joints (team.arm)")
+    kp = np.concatenate([np.concatenate([params.kp_base, params.kp_arm]) for _ in arms])
+    kv = np.concatenate([np.concatenate([params.kv_base, params.kv_arm]) for _ in arms])
+    return kp, kv
 
 
 def scaled_params(params: ControllerParams, kp_scale: float = 1.0, kv_scale: float | None = None) -> ControllerParams:
@@ -128,7 +136,7 @@ class PdGravityController(Diagram):
     """eq_passage:control for the whole team.
 
     Input `state`: the plant's full state [q; v]. Input `q_des`: the robots' desired
-    coordinates (10 N, robot-major, paper order). Output `actuation`: the plant's actuation
+    coordinates (N n_q, robot-major, paper order). Output `actuation`: the plant's actuation
     vector. With `pd_implementation: implicit` the K_p, K_v terms are the plant's own
     joint-actuator PD controllers (the station gives `add_team` their gains, `gains`): `actuation` then
     carries only g(q), and one output `desired_state_i` per robot gives [q_des_i; 0] in that
@@ -161,13 +169,13 @@ class PdGravityController(Diagram):
         self._q_idx = team.q_indices
         self._v_idx = team.v_indices
         self._u_idx = team.actuator_indices
-        self.kp, self.kv = gains(params, team.n)
+        self.kp, self.kv = gains(params, team.scenario.team)
         self.implicit = params.pd_implementation == "implicit"
         self._feedforward = params.object_weight_feedforward
         base = team.scenario.team.base
         self.differential = base.drive == "differential"
         self._drive_limit = base.drive_force_limit
-        self._xy = 10 * np.arange(team.n)[:, None] + np.array([0, 1])  # (N, 2) base x, y in paper order
+        self._xy = np.array([s.start for s in team.slices])[:, None] + np.array([0, 1])  # (N, 2) base x, y
         plant, builder = team.plant, DiagramBuilder()
         q_des = builder.AddSystem(PassThrough(len(self._q_idx)))
         builder.ExportInput(q_des.get_input_port(), "q_des")
@@ -205,7 +213,7 @@ class PdGravityController(Diagram):
 
     def _add_desired_states(self, builder: DiagramBuilder, q_des: PassThrough, measured: bool) -> None:
         """The outputs desired_state_i, [q_des_i; 0] in robot i's actuator order; `measured`: minus the
-        input `measurement_error` [e_q; e_v] (20 N,, paper order), [q_des_i - e_q,i; -e_v,i], so that the
+        input `measurement_error` [e_q; e_v] (2 N n_q, paper order), [q_des_i - e_q,i; -e_v,i], so that the
         plant's PD terms -K_p (q - q_d) - K_v (v - v_d) act on the reading q + e_q, v + e_v."""
         n = len(self._q_idx)
         source = q_des.get_output_port()
@@ -214,20 +222,20 @@ class PdGravityController(Diagram):
             builder.Connect(source, mux.get_input_port(0))
             builder.ExportInput(mux.get_input_port(1), "measurement_error")
             source = mux.get_output_port(0)
-        for r in self._team.robots:
+        for r, rows in zip(self._team.robots, self._team.slices):
             order = np.argsort(r.actuator_indices)  # paper order -> the model's actuator order
-            D = np.zeros((20, n))
-            D[np.arange(10), 10 * r.index + order] = 1.0
+            D = np.zeros((2 * r.n_q, n))
+            D[np.arange(r.n_q), rows.start + order] = 1.0
             if measured:
-                D_v = np.zeros((20, n))
-                D_v[10 + np.arange(10), 10 * r.index + order] = 1.0
+                D_v = np.zeros((2 * r.n_q, n))
+                D_v[r.n_q + np.arange(r.n_q), rows.start + order] = 1.0
                 D = np.hstack([D, -D, -D_v])
             desired = builder.AddSystem(MatrixGain(D))
             builder.Connect(source, desired.get_input_port())
             builder.ExportOutput(desired.get_output_port(), f"desired_state_{r.index}")
 
     def torques(self, x: np.ndarray, q_des: np.ndarray, drive_limit: float = math.inf) -> np.ndarray:
-        """tau (10 N,) of eq_passage:control at plant state x, paper order (the whole law; a differential
+        """tau (N n_q,) of eq_passage:control at plant state x, paper order (the whole law; a differential
         base's x, y: its drive along the heading, clipped to `drive_limit` N)."""
         self._plant.SetPositionsAndVelocities(self._context, x)
         tau = pd_gravity_torques(self._plant, self._context, q_des, self.kp, self.kv, self._q_idx, self._v_idx)
@@ -239,7 +247,7 @@ class PdGravityController(Diagram):
         return tau
 
     def _drive(self, x: np.ndarray, q_des: np.ndarray, limit: float) -> np.ndarray:
-        """`drive_forces` of every base at plant state x and targets q_des (10 N,): (N, 2) N."""
+        """`drive_forces` of every base at plant state x and targets q_des (N n_q,): (N, 2) N."""
         q, v = x[self._q_idx], x[self._plant.num_positions() + self._v_idx]
         return drive_forces(q[self._xy], v[self._xy], q[self._xy[:, 0] + 2], q_des[self._xy], self.kp[:2],
                             self.kv[:2], limit)
@@ -251,7 +259,7 @@ class PdGravityController(Diagram):
         return u
 
     def actuation(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
-        """The `actuation` output at plant state x and targets q_des (10 N,), by actuator index:
+        """The `actuation` output at plant state x and targets q_des (N n_q,), by actuator index:
         g(q) (and the feed-forward, and a differential base's drive) in the implicit form, whose PD terms
         the plant adds; the whole law in the explicit form."""
         if self.implicit:

@@ -9,7 +9,7 @@ a Drake `VisualizationConfig`). Everything that simulates the team (the closed l
 simulation, the control analysis's team studies, the notebooks) uses it and talks to it through
 its named ports:
 
-    input  q_des            (10 N,) desired robot coordinates, robot-major paper order
+    input  q_des            (N n_q,) desired robot coordinates, robot-major paper order
     output state            the plant's state [q; v]
     output query_object     SceneGraph's QueryObject (signed distances, contacts)
     output contact_results  the plant's ContactResults of the last step
@@ -30,7 +30,7 @@ from pydrake.systems.primitives import Adder
 from pydrake.visualization import ApplyVisualizationConfig
 
 from mmtrack.config.scenario import Scenario
-from mmtrack.model.panda import Collision, Visual
+from mmtrack.model.arm_model import Collision, Visual
 from mmtrack.model.team import Team, add_team
 from mmtrack.sim.control import PdGravityController, gains
 from mmtrack.sim.perturbations import InputDisturbance, MeasuredState, ObjectWrench, Perturbations
@@ -51,7 +51,7 @@ class Station(Diagram):
         self.q0 = np.asarray(q0, float).copy()
         # The implicit form's PD terms are the plant's own actuator controllers: their gains are set here.
         implicit = scenario.controller.pd_implementation == "implicit"
-        pd_gains = gains(scenario.controller, scenario.team.n_robots) if implicit else None
+        pd_gains = gains(scenario.controller, scenario.team) if implicit else None
         self.team: Team = add_team(builder, scenario, self.q0, collision=collision, visual=visual,
                                    plant_config=scenario.simulation.plant, pd_gains=pd_gains)
         self.plant, self.scene_graph = self.team.plant, self.team.scene_graph
@@ -124,7 +124,7 @@ def _apply_generalized_forces(builder: DiagramBuilder, plant, forces: list[Outpu
 
 def make_station(scenario: Scenario, q0: np.ndarray, *, meshcat: Meshcat | None = None,
                  collision: Collision = "mesh", visual: Visual | None = None) -> Station:
-    """The station of `scenario` at the initial robot coordinates `q0` (10 N,; see
+    """The station of `scenario` at the initial robot coordinates `q0` (N n_q,; see
     `mmtrack.model.initial.initial_configuration`). `collision` picks the robots' collision geometry
     (the full meshes' convex hulls by default); `visual` defaults to the coarse meshes when a
     `meshcat` is given, else none."""
