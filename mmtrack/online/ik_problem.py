@@ -51,6 +51,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import IKParams, Scenario
 from mmtrack.core.evaluators import drake_evaluator
+from mmtrack.core.unicycle import lateral_step, lateral_unit
 from mmtrack.model.team import Team, add_team
 from mmtrack.online.collision import (
     AnalyticDistances,
@@ -270,13 +271,13 @@ class DifferentialBases:
         (the footprint's unicycle row), and its Jacobian (N, nx); |e_i| <= `lateral_band`."""
         L = self.layout
         b_prev, yaw_prev = s.lateral
-        db, psi = x[L.base_xy] - b_prev, 0.5 * (yaw_prev + x[L.yaw])
-        sn, cs = np.sin(psi), np.cos(psi)
-        e = -sn * db[:, 0] + cs * db[:, 1]
+        psi = 0.5 * (yaw_prev + x[L.yaw])
+        e, de_dpsi = lateral_step(x[L.base_xy] - b_prev, psi)
+        n = lateral_unit(psi)
         J = np.zeros((L.n, L.nx))
         rows = np.arange(L.n)
-        J[rows, L.base_xy[:, 0]], J[rows, L.base_xy[:, 1]] = -sn, cs
-        J[rows, np.arange(L.nx)[L.yaw]] = -0.5 * (cs * db[:, 0] + sn * db[:, 1])
+        J[rows, L.base_xy[:, 0]], J[rows, L.base_xy[:, 1]] = n[:, 0], n[:, 1]
+        J[rows, np.arange(L.nx)[L.yaw]] = 0.5 * de_dpsi
         return e, J
 
     def lateral_excess(self, s: SolveData, x: np.ndarray) -> float:
