@@ -7,7 +7,8 @@ The world is data/wall_gap.yaml with its gap narrowed to 1.3 m (four robots: the
 object cannot keep more clearance), as in tests/test_plan_cli.py. Per budget, prints the wall time of
 `mmtrack plan` (CLI entry, in this process) until it exits 2, the time its error reports spent, and the
 error. The overrun past the budget is the work between two checks (an SNOPT window, a MAPS^2 iteration)
-plus the error's static bound (`passages.NEEDED_TIME_S` at most, cached per process: the first budget pays it).
+plus the error's static bound (`passages.NEEDED_SOLVES` SNOPT solves at most, cached per process: the first
+budget pays it).
 """
 from __future__ import annotations
 

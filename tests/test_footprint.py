@@ -411,6 +411,7 @@ def gap_world(gap: float, block: float = 1.0, max_replans: int = 3, maps2_iterat
     data["task"]["horizon"] = 30
     data["task"]["formula"] = "G[28,30](norm(p - [2.5, 0, 0.6]) <= eps) & G[0,30](clearance >= 0.5)"
     data["footprint"] = {"n_steps": 60, "max_replans": max_replans, "fallback_formulation": fallback,
+                         "time_budget_s": 900,  # the re-plans are the subject, not a loaded machine's clock
                          "replan_strategies": list(strategies)}
     data["maps2"]["max_iterations"] = maps2_iterations
     return scenario_from_dict(data)

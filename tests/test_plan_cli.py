@@ -106,11 +106,10 @@ def check_gave_up(err: str) -> None:
     passage = "the passage between 'wall_north' and 'wall_south' (1.30 m wide; the team "
     assert f"the bases did not pass {passage}" in err or (
         f"before any formulation failed; the narrowest gap on the object's path is {passage}" in err)
-    needed = float(re.search(r"needs at least ([\d.]+) m there to hold its object \(static bound\)\) at t = ",
-                             err).group(1))
-    assert 1.0 <= needed <= 1.6  # four bases, staggered: more than one base (0.7 m), less than two abreast + margins
-    passage = "to hold its object (static bound)) at t = "
-    t1, t2 = map(float, re.match(r"([\d.]+)-([\d.]+) s; ", err.split(passage)[1]).groups())
+    bound = re.search(r"needs at least ([\d.]+) m there to hold its object \(static bound(, \d of the narrowest "
+                      r"section's positions in \d+ solves)?\)\) at t = ([\d.]+)-([\d.]+) s; ", err)
+    assert 1.0 <= float(bound.group(1)) <= 1.6  # four bases, staggered: more than a base (0.7 m), less than two abreast
+    t1, t2 = float(bound.group(3)), float(bound.group(4))
     assert 5.0 < t1 < t2 < 25.0  # the object within a formation radius of the gap (x = 0), not the whole run
     assert "tried formulations reach, paper on " in err and err.count("\n") == 1
 

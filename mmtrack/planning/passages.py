@@ -156,7 +156,7 @@ class StaticBound:
     passage: Passage | None = field(default=None, repr=False)
     solves: int = 0  # SNOPT solves
     seconds: float = 0.0  # wall time
-    complete: bool = True  # every station done (False: `time_limit_s` ran out)
+    complete: bool = True  # every station done (False: `max_solves` ran out)
     stations: int = 0  # stations done
     base: int | None = None  # the robot whose base centre was held on the narrowest section (None: the object's)
 
@@ -262,7 +262,7 @@ BASE_GAP = 0.1  # m, between bases side by side in a guess (footprint.min_base_d
 FILE_REACH = 0.595  # m, a base's centre fore or aft of its grasp point in the single-file guess
 MAJOR_ITERATIONS = 200  # SNOPT's limit: a solve still infeasible after it counts as failed
 NEEDED_TOLERANCE = 0.05  # m, the bound in the planner's errors (`width_needed`)
-NEEDED_TIME_S = 25.0  # s, its time limit: the planner's error comes within 2 minutes with the default budget
+NEEDED_SOLVES = 150  # its SNOPT solves at most (about 40 s for four robots): the same message on any machine and load
 _CACHE: dict[tuple, StaticBound] = {}
 _SNOPT = SolverOptions()
 _SNOPT.SetOption(SnoptSolver.id(), "Major iterations limit", MAJOR_ITERATIONS)
@@ -270,14 +270,14 @@ _SNOPT.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 0.1 * FEASIBIL
 
 
 def narrowest_static(scenario: Scenario, passage: Passage | str, *, margin: float | None = None,
-                     tolerance: float = 0.01, time_limit_s: float | None = None,
+                     tolerance: float = 0.01, max_solves: int | None = None,
                      base: int | None = None) -> StaticBound:
     """The narrowest width (m) of `passage` (a `Passage`, or a `PASSAGE_SHAPES` name for
     `Passage.canonical`) through which the team of `scenario` can hold its object in a static
     configuration (see the module's docstring: conditions, assumptions, method), to `tolerance` (m),
     with the object's centre on the narrowest section, or (`base`, a robot's index) that robot's base centre.
     `margin` (m): every collision geometry's clearance, default `scenario.footprint.obstacle_margin`.
-    `time_limit_s`: past it (checked between solves) the bound of the stations done so far
+    `max_solves`: past that many SNOPT solves, the bound of the stations done so far
     (`StaticBound.complete` False; its width inf if none is). Computed once per team, object, passage,
     margin and tolerance in a process (cached, complete results only). Raises RuntimeError where the
     team has no static configuration even `W_MAX` wide."""
@@ -288,7 +288,7 @@ def narrowest_static(scenario: Scenario, passage: Passage | str, *, margin: floa
     if key in _CACHE:
         return _CACHE[key]
     clearance = min(m, CLEARANCE)
-    bound = _narrowest(_Solves(_BoundPlant(scenario, p, m - clearance), clearance, time_limit_s, base), tolerance)
+    bound = _narrowest(_Solves(_BoundPlant(scenario, p, m - clearance), clearance, max_solves, base), tolerance)
     if bound.complete:
         _CACHE[key] = bound
     return bound
@@ -309,37 +309,37 @@ def narrowest_traversal(scenario: Scenario, passage: Passage | str, *, margin: f
 def width_needed(scenario: Scenario, a: Obstacle, b: Obstacle) -> str:
     """The width the team of `scenario` needs between obstacles `a` and `b`, in words (`narrowest_static`
     of `Passage.between` their footprints, as high as the lower one, to `NEEDED_TOLERANCE` within
-    `NEEDED_TIME_S`; cached)."""
+    `NEEDED_SOLVES`; cached)."""
     a, b = sorted((a, b), key=lambda o: o.name)  # the same bound whichever side the planner failed at
     passage = Passage.between(a.footprint, b.footprint, min(a.height, b.height), f"{a.name}-{b.name}")
     try:
-        bound = narrowest_static(scenario, passage, tolerance=NEEDED_TOLERANCE, time_limit_s=NEEDED_TIME_S)
+        bound = narrowest_static(scenario, passage, tolerance=NEEDED_TOLERANCE, max_solves=NEEDED_SOLVES)
     except RuntimeError as e:
         return str(e)
     if not math.isfinite(bound.width):
-        return f"the static bound of the width the team needs there took longer than {NEEDED_TIME_S:g} s"
-    part = "" if bound.complete else f", {bound.stations} of the narrowest section's positions in {NEEDED_TIME_S:g} s"
+        return f"the static bound of the width the team needs there took more than {NEEDED_SOLVES} solves"
+    part = "" if bound.complete else f", {bound.stations} of the narrowest section's positions in {bound.solves} solves"
     return f"the team needs at least {bound.width:.2f} m there to hold its object (static bound{part})"
 
 
-class _OutOfTime(Exception):
+class _OutOfSolves(Exception):
     pass
 
 
 class _Solves:
     """The feasibility program of `bp` with `clearance` (and `base`'s centre at the station, if not None),
-    counted and timed: raises _OutOfTime past the limit."""
+    counted and timed: raises _OutOfSolves past `max_solves`."""
 
-    def __init__(self, bp: _BoundPlant, clearance: float, time_limit_s: float | None, base: int | None = None):
+    def __init__(self, bp: _BoundPlant, clearance: float, max_solves: int | None, base: int | None = None):
         self.bp, self.clearance, self.count, self.base = bp, clearance, 0, base
         self.started = time.perf_counter()
-        self.deadline = math.inf if time_limit_s is None else self.started + time_limit_s
+        self.max_solves = math.inf if max_solves is None else max_solves
 
     def __call__(self, station: float, width: float, q: np.ndarray) -> tuple[bool, np.ndarray]:
         """The program from q, and where that fails, from q with the arms at q_ready (a second start)."""
         for start in (q, self.bp.arms_ready(q)):
-            if time.perf_counter() > self.deadline:
-                raise _OutOfTime
+            if self.count >= self.max_solves:
+                raise _OutOfSolves
             self.count += 1
             ok, q_w = _solve(self.bp, station, width, self.clearance, start, self.base)
             if ok:
@@ -363,7 +363,7 @@ def _narrowest(solve: _Solves, tolerance: float) -> StaticBound:
             if not done or found[0] > best[0]:
                 best = (*found, station)
             done += 1
-    except _OutOfTime:
+    except _OutOfSolves:
         pass
     width, infeasible, q, station = best
     bp = solve.bp
@@ -388,7 +388,7 @@ def _carry(solve: _Solves, q: np.ndarray, start: float, station: float, width: f
 def _narrowest_at(solve: _Solves, station: float, tolerance: float,
                   floor: float) -> tuple[float, float, np.ndarray]:
     """(narrowest feasible width, widest infeasible width, its configuration) at one station, from every
-    guess: continuation down in `STEP`s to `floor` (feasible there: done), then bisection (`_OutOfTime`
+    guess: continuation down in `STEP`s to `floor` (feasible there: done), then bisection (`_OutOfSolves`
     passes through)."""
     bp = solve.bp
     best = (math.inf, math.inf, None)
