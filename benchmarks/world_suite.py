@@ -14,7 +14,7 @@ then every data/*.yaml. Each is
 planned by `plan_offline` (MAPS^2, smoothing, footprints, footprint-aware re-plans); a failure is
 recorded with its one-line reason and the suite goes on. The closed loop (`mmtrack.app.run.run_job` on
 the plan just made, no Meshcat) runs on `--closed-loop` of the planned scenarios up to
-`--max-horizon`, taking N = 2, 3, 4 in turn and, for each, the least represented task kind so
+`--max-horizon`, taking the N of `--n-robots` (2 to 6) in turn and, for each, the least represented task kind so
 far, then the shortest horizon.
 
 DIR gets, per scenario, `<name>/scenario.yaml`, `<name>/plan/` (the plan's files) or
@@ -40,7 +40,7 @@ from mmtrack.app.run import EXIT_INTERRUPTED, run_job
 from mmtrack.config.scenario import Scenario, load_scenario
 from mmtrack.core.atomic import atomic_dir
 from mmtrack.planning.plan import OfflinePlan, plan_offline, write_plan_files
-from mmtrack.studies.worlds import MAX_PASSAGES, TASK_KINDS, build_world
+from mmtrack.studies.worlds import MAX_PASSAGES, MAX_ROBOTS, TASK_KINDS, build_world
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 PLAN_TARGET, CLOSED_LOOP_TARGET, IK_P99_TARGET_MS = 0.95, 0.90, 50.0
@@ -117,14 +117,15 @@ def _reraise_interrupt(e: Exception) -> None:
         raise KeyboardInterrupt from e
 
 
-def closed_loop_subset(rows: list[dict], count: int, max_horizon: float) -> list[str]:
-    """Names of `count` planned scenarios of horizon <= max_horizon (s): N = 2, 3, 4 in turn, each
+def closed_loop_subset(rows: list[dict], count: int, max_horizon: float, teams: tuple[int, ...] = (2, 3, 4)
+                       ) -> list[str]:
+    """Names of `count` planned scenarios of horizon <= max_horizon (s): N in `teams` in turn, each
     time the one whose task kind is the least represented among those chosen, then the shortest
     horizon (ties by name); fewer if fewer qualify."""
     left = [r for r in rows if r["plan"] == "ok" and r["horizon_s"] <= max_horizon]
     chosen: list[dict] = []
     while len(chosen) < count and left:
-        for n in (2, 3, 4):
+        for n in teams:
             pool = [r for r in left if r["n_robots"] == n]
             if pool and len(chosen) < count:
                 kinds = Counter(r["kind"] for r in chosen)
@@ -234,7 +235,7 @@ def main() -> None:
                     help="IK worker processes of each closed loop (0: solve in the simulation's process)")
     ap.add_argument("--passages", type=int, nargs="+", default=[1, 2], metavar="K", choices=range(1, MAX_PASSAGES + 1),
                     help="barrier counts of the generated worlds, 6 per team size each in turn (default 1 2)")
-    ap.add_argument("--n-robots", type=int, nargs="+", default=[2, 3, 4], metavar="N", choices=(2, 3, 4),
+    ap.add_argument("--n-robots", type=int, nargs="+", default=[2, 3, 4], metavar="N", choices=range(2, MAX_ROBOTS + 1),
                     help="team sizes of the generated worlds, 6 worlds (one per kind) each in turn (default 2 3 4)")
     ap.add_argument("--margin", type=float, metavar="M",
                     help="passages M (a fraction) above the bound, as `mmtrack world --margin M` (default: as it)")
@@ -254,7 +255,8 @@ def main() -> None:
             if plan is not None:
                 plans[name] = plan
             print(plan_line(rows[name]), flush=True)
-        for name in closed_loop_subset(list(rows.values()), args.closed_loop, args.max_horizon):
+        for name in closed_loop_subset(list(rows.values()), args.closed_loop, args.max_horizon,
+                                       tuple(args.n_robots)):
             t0 = time.perf_counter()
             figures, interrupted = closed_loop_row(entries[name], plans[name], args.out / name, args.workers)
             rows[name] |= figures

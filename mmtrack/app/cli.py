@@ -404,13 +404,14 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 def _add_world(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("world", help="generate a scenario: K barriers with one passage each and a task from a template")
     p.add_argument("--seed", type=int, required=True, help="the world's seed (same seed, same file)")
-    p.add_argument("--n-robots", type=int, required=True, help="team size: 2, 3 or 4")
+    p.add_argument("--n-robots", type=int, required=True, help="team size: 2 to 6 (5 and 6 carry a 1.8 m beam in two rows)")
     p.add_argument("--passages", type=int, required=True, help="number of barriers, one passage each (1 to 6)")
     p.add_argument("--task", default="sequence",
                    help="task template: sequence (default), eventually, until, either, patrol or mixed")
     p.add_argument("--margin", type=float, metavar="M",
                    help="passages at the edge: each M (a fraction, 0 to 1) above the narrowest width that leaves a "
-                   "base centre 0.7 m (default: drawn in 1.4-1.8 m and widened to that)")
+                   "base centre 0.7 m, for 5 and 6 robots the rows' width abreast (default: drawn in 1.4-1.8 m and "
+                   "widened to that)")
     p.add_argument("--out", type=Path, required=True, help="scenario file to write (YAML)")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(func=_cmd_world)

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.config.scenario import FootprintParams, Scenario, ScenarioError, scenario_from_dict
+from mmtrack.core import layout
 from mmtrack.core.atomic import atomic_file
 from mmtrack.core.shapes import PolygonShape, SuperEllipse
 from mmtrack.planning.passages import PASSAGE_SHAPES, piece_vertices
@@ -53,6 +54,11 @@ GATE_MARGIN = 0.3  # m, where the witness enters and leaves a passage, before an
 PATROL_DISTANCE = 2.0  # m, goal to patrol point
 FORMATION = {"formation_radius": 0.75, "grasp_radius": 0.18}
 BASE_RADIUS = 0.3  # m, the scenario default
+MAX_ROBOTS = 6
+# Five or six robots carry data/beam.yaml's beam (1.8 m, 6 kg) in two rows along it: its formation.
+ROWS_FROM = 5
+BEAM = {"size": [1.8, 0.4, 0.1], "mass": 6.0}
+ROWS = {"formation": "rows", "formation_radius": 0.69, "grasp_radius": 0.12, "row_spacing": 0.8}
 
 
 @dataclass(frozen=True)
@@ -189,13 +195,42 @@ def _flow(v) -> str:
     return repr(v) if isinstance(v, float) else str(v)
 
 
+def team_layout(n_robots: int, angle_deg: float) -> layout.Layout:
+    """The generated team's nominal layout (object frame, m): the ring of FORMATION for 2-4 robots at
+    `angle_deg`, the rows of ROWS along the beam for 5 and 6."""
+    if n_robots >= ROWS_FROM:
+        return layout.rows(n_robots, ROWS["formation_radius"], ROWS["grasp_radius"], ROWS["row_spacing"])
+    return layout.ring(n_robots, FORMATION["formation_radius"], FORMATION["grasp_radius"], angle_deg)
+
+
 def formation_extent(n_robots: int, angle_deg: float) -> tuple[float, float]:
     """Extents (m) in x and in y (along and across the route) of the nominal formation at object
     yaw 0, bases included."""
-    th = math.radians(angle_deg) + 2 * np.pi * np.arange(n_robots) / n_robots
-    b = FORMATION["formation_radius"] * np.stack([np.cos(th), np.sin(th)], axis=1)
+    b = team_layout(n_robots, angle_deg).base_O
     along, across = b.max(axis=0) - b.min(axis=0) + 2 * BASE_RADIUS
     return float(along), float(across)
+
+
+def team_corridor(n_robots: int, p: WorldParams) -> float:
+    """The least free width (m) for a base centre that a passage leaves this team: `base_corridor` for
+    the ring; for the rows, also the two rows abreast at their closest, each base at least
+    footprint.reach_object_distance from the beam's centre (the reach band: the base not under the
+    beam) with its nominal place along the beam."""
+    if n_robots < ROWS_FROM:
+        return p.base_corridor
+    r, b = FootprintParams().reach_object_distance, team_layout(n_robots, 0.0).base_O
+    need = [np.sqrt(np.clip(r**2 - b[b[:, 1] * side > 0, 0] ** 2, 0.0, None)).max() for side in (1, -1)]
+    return max(p.base_corridor, float(sum(need)))
+
+
+def team_passages(n_robots: int, p: WorldParams) -> WorldParams:
+    """`p` as the barriers see it for this team: `base_corridor` the team's (`team_corridor`) and the top
+    of `passage_width`, up to which a passage is widened, raised by as much as the corridor was."""
+    corridor = team_corridor(n_robots, p)
+    if corridor == p.base_corridor:
+        return p
+    lo, hi = p.passage_width
+    return replace(p, base_corridor=corridor, passage_width=(lo, _num(hi + corridor - p.base_corridor)))
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -359,8 +394,8 @@ def _check_arguments(seed: int, n_robots: int, passages: int, task_kind: str) ->
 
     if not integer(seed) or seed < 0:
         raise ScenarioError("seed", f"must be a non-negative integer, got {seed!r}")
-    if not integer(n_robots) or not 2 <= n_robots <= 4:
-        raise ScenarioError("n_robots", f"must be 2, 3 or 4, got {n_robots!r}")
+    if not integer(n_robots) or not 2 <= n_robots <= MAX_ROBOTS:
+        raise ScenarioError("n_robots", f"must be between 2 and {MAX_ROBOTS}, got {n_robots!r}")
     if not integer(passages) or not 1 <= passages <= MAX_PASSAGES:
         raise ScenarioError("passages", f"must be between 1 and {MAX_PASSAGES}, got {passages!r}")
     if task_kind not in TASK_KINDS:
@@ -439,7 +474,9 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
     """The world for these arguments; `params` are fields of `WorldParams` (defaults documented there).
 
     The geometry depends on (seed, passages, task_kind, params), not on n_robots: the same world can
-    be given to teams of 2, 3 and 4. Raises ScenarioError naming the bad argument.
+    be given to teams of 2, 3 and 4. Teams of 5 and 6 carry a beam in rows (BEAM, ROWS) and their
+    passages are widened to the rows' corridor (`team_passages`); the draws after a widened passage
+    differ. Raises ScenarioError naming the bad argument.
     """
     _check_arguments(seed, n_robots, passages, task_kind)
     p = world_params(**params)
@@ -448,7 +485,8 @@ def build_world(seed: int, n_robots: int, passages: int, task_kind: str = "seque
     ops = _station_ops(task_kind, K, rng)
     lay = _layout(rng, p, ops)
     shapes = [PASSAGE_SHAPES[i] for i in rng.permutation(len(PASSAGE_SHAPES))]
-    barriers = [_barrier(k + 1, shapes[k % len(shapes)], lay.faces[k], lay.passage_y[k], lay.y_max, p, rng)
+    bp = team_passages(n_robots, p)
+    barriers = [_barrier(k + 1, shapes[k % len(shapes)], lay.faces[k], lay.passage_y[k], lay.y_max, bp, rng)
                 for k in range(K)]
     segments, legs = _routes(lay.start, lay.stations, barriers)
     obstacles, notes = _obstacles(rng, p, lay, barriers, segments)
@@ -506,15 +544,18 @@ def _obstacles(rng: np.random.Generator, p: WorldParams, lay: _Layout, barriers:
 def _scenario_mapping(name: str, seed: int, n_robots: int, p: WorldParams, lay: _Layout, obstacles: list[dict],
                       formula: str, horizon: int) -> dict:
     """The scenario file's mapping (lengths m, times s)."""
+    rows = n_robots >= ROWS_FROM
+    obj = BEAM if rows else {"size": [0.5, 0.5, 0.1], "mass": 2.0}
+    team = {"n_robots": int(n_robots)} | (ROWS if rows else {
+        "formation_radius": FORMATION["formation_radius"], "formation_angle_deg": _num(p.formation_angle_deg),
+        "grasp_radius": FORMATION["grasp_radius"]})
     return {
         "name": name,
         "seed": int(seed),
         "workspace": {"x": [0, lay.x_max], "y": [-lay.y_max, lay.y_max]},
         "obstacles": obstacles,
-        "object": {"size": [0.5, 0.5, 0.1], "mass": 2.0, "start": [*map(float, lay.start), OBJECT_HEIGHT],
-                   "yaw_deg": 0},
-        "team": {"n_robots": int(n_robots), "formation_radius": FORMATION["formation_radius"],
-                 "formation_angle_deg": _num(p.formation_angle_deg), "grasp_radius": FORMATION["grasp_radius"]},
+        "object": obj | {"start": [*map(float, lay.start), OBJECT_HEIGHT], "yaw_deg": 0},
+        "team": team,
         "task": {"constants": {"eps": p.reach_radius}, "horizon": horizon, "max_object_speed": MAX_OBJECT_SPEED,
                  "formula": formula},
         "maps2": {"descent_margin": 0.3},
@@ -532,9 +573,10 @@ def _header(seed: int, n_robots: int, K: int, task_kind: str, p: WorldParams, ba
                if getattr(p, f.name) != getattr(defaults, f.name)]
     margin = "" if p.margin is None else f" --margin {p.margin:g}"
     by_cli = changed == ([f"margin={p.margin!r}"] if margin else [])  # what `mmtrack world` can make
+    carry = (f", carrying a {BEAM['size'][0]} m beam in two rows" if n_robots >= ROWS_FROM else "")
     return (
-        f"Generated world: {K} barrier{'s' * (K > 1)} with one passage{' each' * (K > 1)}, {n_robots} mobile Pandas, "
-        f"task `{task_kind}`.",
+        f"Generated world: {K} barrier{'s' * (K > 1)} with one passage{' each' * (K > 1)}, {n_robots} mobile Pandas"
+        f"{carry}, task `{task_kind}`.",
         f"Made by mmtrack.studies.worlds.build_world({seed}, {n_robots}, {K}, {task_kind!r}, "
         f"{', '.join(changed)})" if not by_cli else
         f"Made by `mmtrack world --seed {seed} --n-robots {n_robots} --passages {K} --task {task_kind}{margin} "
@@ -542,6 +584,9 @@ def _header(seed: int, n_robots: int, K: int, task_kind: str, p: WorldParams, ba
         "(the same arguments give the same file). Same format as data/paper.yaml, which documents it.",
         "",
         "The object travels along +x from its start to the goal. Each barrier spans the workspace in y.",
+        f"The rows ({across:.2f} m across the route nominally, {along:.2f} m along it) close in on the beam to pass: "
+        f"each passage leaves a base centre at least {team_corridor(n_robots, p):.2f} m, the rows abreast at their "
+        "closest." if n_robots >= ROWS_FROM else
         f"The passages, at most {widest} m wide, are narrower than the nominal formation ({across:.2f} m across the "
         "route), so the team reconfigures to pass." if across > widest else
         f"The nominal formation ({across:.2f} m across the route, {along:.2f} m along it) passes the passages (at most "
