@@ -18,7 +18,15 @@ from mmtrack.planning.footprint import scenario_superellipses
 from mmtrack.planning.footprint.violations import TOL as FEASIBILITY_TOL
 from mmtrack.planning.plan import plan_offline
 from mmtrack.planning.smoothing import sample_trajectory
-from mmtrack.studies.worlds import TASK_KINDS, WAYPOINT_CLEARANCE, base_corridor, build_world, generate_world
+from mmtrack.studies.worlds import (
+    TASK_KINDS,
+    WAYPOINT_CLEARANCE,
+    WorldParams,
+    base_corridor,
+    build_world,
+    generate_world,
+    team_corridor,
+)
 from mmtrack.task.spec import task_formula
 from mmtrack.task.stl import dense_robustness, predicates
 
@@ -165,7 +173,8 @@ def test_cli_writes_refuses_and_overwrites(tmp_path, capsys):
 
 @pytest.mark.parametrize("option,value,message", [
     ("--passages", "0", "must be between 1 and 6, got 0"),
-    ("--n-robots", "5", "must be 2, 3 or 4, got 5"),
+    ("--n-robots", "1", "must be between 2 and 6, got 1"),
+    ("--n-robots", "7", "must be between 2 and 6, got 7"),
     ("--task", "zigzag", "must be one of sequence, eventually, until, either, patrol, mixed, got 'zigzag'"),
     ("--seed", "-3", "must be a non-negative integer, got -3"),
     ("--margin", "1.5", "must be a fraction between 0 and 1, got 1.5"),
@@ -280,3 +289,61 @@ def test_patrol_world_whose_first_smoothing_fails_plans_with_the_next_seed():
     (replan,) = plan.replans
     assert replan["reason"].startswith("smoothing.sigma") and replan["seed"] == 35 and plan.object.seed == 36
     assert plan.summary()["stl_robustness_plan"] > 0
+
+
+def rows_corridor_needed(s: Scenario) -> float:
+    """The width (m) a base centre needs in a passage for the two rows abreast at their closest: each base
+    footprint.reach_object_distance from the beam's centre at its nominal place along the beam."""
+    b = nominal_base_offsets_O(s)
+    r = s.footprint.reach_object_distance
+    return sum(np.sqrt(np.clip(r**2 - b[b[:, 1] * side > 0, 0] ** 2, 0, None)).max() for side in (1, -1))
+
+
+@pytest.mark.parametrize("seed,n,k,kind", [(0, 5, 2, "sequence"), (1, 6, 3, "either"), (2, 5, 4, "mixed"),
+                                           (3, 6, 1, "patrol"), (4, 6, 2, "until")])
+def test_five_and_six_robots_carry_a_beam_in_rows_through_passages_wide_enough(tmp_path, seed, n, k, kind):
+    world = build_world(seed, n, k, kind)
+    path = tmp_path / "w.yaml"
+    path.write_text(world.to_yaml())
+    s = load_scenario(path)
+    assert yaml.safe_load(path.read_text()) == world.scenario
+    check_scenario(s)  # raises ScenarioError on any problem
+    assert s.team.n_robots == n and s.team.formation == "rows" and len(barriers(s)) == k
+    assert 1.5 <= s.object.size[0] <= 2.0 and s.object.size[1] < 0.5 * s.object.size[0]
+    # five robots: two rows of 3 and 2 (the corridor they need is narrower than six's)
+    need = rows_corridor_needed(s)
+    assert need == pytest.approx(team_corridor(n, WorldParams())) and need == pytest.approx(1.1 if n == 6 else 0.927,
+                                                                                            abs=1e-3)
+    _, across = formation_extents(s)
+    ses = scenario_superellipses(s)
+    for pieces in barriers(s):
+        width, y_pass, _ = passage(pieces)
+        x = np.concatenate([o.footprint[:, 0] for o in pieces])
+        corridor = base_corridor(ses, (x.min(), x.max()), y_pass)
+        assert corridor >= max(need, width - 2 * 0.5 + 2 * 0.05) - 0.01
+        assert width <= 1.8 + need - 0.7 + 1e-9
+    assert f"{n} mobile Pandas, carrying a 1.8 m beam in two rows" in path.read_text().splitlines()[0]
+    # the task is satisfiable as at N = 2-4
+    assert dense_robustness(task_formula(s), world.witness, 0.0, s.task.horizon, 0.05).value > 0.05
+
+
+def test_six_robots_at_the_edge_get_the_rows_corridor(tmp_path, capsys):
+    """`--margin 0` for six robots: each passage the narrowest width that leaves the rows' 1.1 m abreast."""
+    out = tmp_path / "w.yaml"
+    assert main(["world", "--seed", "5", "--n-robots", "6", "--passages", "2", "--margin", "0", "--out", str(out)]) == 0
+    capsys.readouterr()
+    s = load_scenario(out)
+    ses = scenario_superellipses(s)
+    for pieces in barriers(s):
+        _, y_pass, _ = passage(pieces)
+        x = np.concatenate([o.footprint[:, 0] for o in pieces])
+        assert 1.1 - 0.01 <= base_corridor(ses, (x.min(), x.max()), y_pass) <= 1.1 + 0.02
+
+
+def test_a_six_robot_world_plans():
+    s = build_world(0, 6, 1, "sequence").to_scenario()
+    plan = plan_offline(s)
+    summary = plan.summary()
+    assert summary["stl_robustness_plan"] > 0 and summary["min_superellipse_margin"] >= -FEASIBILITY_TOL
+    assert summary["min_base_distance_m"] >= s.footprint.min_base_distance - 1e-6
+    crossings_inside_passages(s, plan.object.object_trajectory)

@@ -404,7 +404,8 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 def _add_world(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("world", help="generate a scenario: K barriers with one passage each and a task from a template")
     p.add_argument("--seed", type=int, required=True, help="the world's seed (same seed, same file)")
-    p.add_argument("--n-robots", type=int, required=True, help="team size: 2 to 6 (5 and 6 carry a 1.8 m beam in two rows)")
+    p.add_argument("--n-robots", type=int, required=True,
+                   help="team size: 2 to 6 (5 and 6 carry a 1.8 m beam in two rows)")
     p.add_argument("--passages", type=int, required=True, help="number of barriers, one passage each (1 to 6)")
     p.add_argument("--task", default="sequence",
                    help="task template: sequence (default), eventually, until, either, patrol or mixed")
