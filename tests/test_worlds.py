@@ -4,6 +4,7 @@ seed, and sequence/eventually worlds plan end to end."""
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import yaml
 
 from mmtrack.app.checks import check_scenario
 from mmtrack.app.cli import main
+from mmtrack.app.run import run_job
 from mmtrack.config.scenario import FootprintParams, Scenario, ScenarioError, load_scenario
 from mmtrack.core.geometry import counter_clockwise, signed_distance_polygon
 from mmtrack.model.formation import nominal_base_offsets_O
@@ -347,3 +349,16 @@ def test_a_six_robot_world_plans():
     assert summary["stl_robustness_plan"] > 0 and summary["min_superellipse_margin"] >= -FEASIBILITY_TOL
     assert summary["min_base_distance_m"] >= s.footprint.min_base_distance - 1e-6
     crossings_inside_passages(s, plan.object.object_trajectory)
+
+
+@pytest.mark.slow
+def test_a_six_robot_world_runs_in_closed_loop(tmp_path):
+    """gen-s0-n6-k1-sequence whole (38 s of task, ~70 s on a loaded 2-core machine): the beam through the passage."""
+    s = build_world(0, 6, 1, "sequence").to_scenario()
+    outcome = run_job(s, tmp_path / "run", use_meshcat=False, show_progress=False)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert outcome.exit_code == 0 and summary["success"], summary["failure_reasons"]
+    assert summary["n_robots"] == 6 and summary["contacts"]["count"] == 0 and summary["stl_verdict"] == "satisfied"
+    assert summary["min_obstacle_distance_m"] > 0.05
+    (crossed,) = summary["passages"]
+    assert crossed["width_m"] == pytest.approx(passage(barriers(s)[0])[0], abs=0.01)

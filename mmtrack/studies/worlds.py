@@ -14,7 +14,8 @@ footprint planner sees each piece as an axis-aligned super-ellipse around it gro
 radius; the passage is widened (within the range) until those leave a base centre `base_corridor`
 and the band in which the object keeps the task's clearance. At the edge (`margin` M, `mmtrack world
 --margin M`) each passage is instead (1 + M) times `passage_bound`, the narrowest width that leaves a base
-centre `base_corridor`, and never widened. The other pieces are boxes of at
+centre `base_corridor`, and never widened. Five and six robots carry a beam in two rows (BEAM, ROWS, as
+data/beam.yaml); both criteria take the rows' `team_corridor` for `base_corridor`. The other pieces are boxes of at
 most 2 m along y: a long box's super-ellipse bulges beyond its ends by ~19 % of its half-length
 and would close the passage. After each barrier stands a waypoint
 (the goal after the last), >= 1.5 m from every obstacle; each passage lies on the straight line
