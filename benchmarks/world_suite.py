@@ -96,7 +96,9 @@ def plan_row(entry: Entry, folder: Path) -> tuple[dict, OfflinePlan | None]:
         planner = type(e).__name__ in ("Maps2Error", "SmoothingError", "FootprintInfeasible", "ScenarioError")
         reason = str(e).splitlines()[0] if str(e) else ""
         row |= {"plan": "failed" if planner else "error", "plan_time_s": time.perf_counter() - t0,
-                "replans": len(getattr(e, "replans", ())), "plan_reason": f"{type(e).__name__}: {reason}"}
+                "replans": len(getattr(e, "replans", ())), "maps2_time_s": float("nan"),
+                "footprint_time_s": float("nan"), "robustness_plan": float("nan"),
+                "plan_reason": f"{type(e).__name__}: {reason}"}
         (folder / "plan_error.txt").write_text(row["plan_reason"] + "\n")
         shutil.rmtree(folder / "plan", ignore_errors=True)
         return row, None
