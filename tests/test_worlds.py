@@ -317,6 +317,7 @@ def test_five_and_six_robots_carry_a_beam_in_rows_through_passages_wide_enough(t
     assert need == pytest.approx(team_corridor(n, WorldParams())) and need == pytest.approx(1.1 if n == 6 else 0.927,
                                                                                             abs=1e-3)
     _, across = formation_extents(s)
+    assert across == pytest.approx(2 * (0.69 + 0.3))  # the rows nominally, wider than most passages
     ses = scenario_superellipses(s)
     for pieces in barriers(s):
         width, y_pass, _ = passage(pieces)
