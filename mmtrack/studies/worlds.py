@@ -585,9 +585,9 @@ def _header(seed: int, n_robots: int, K: int, task_kind: str, p: WorldParams, ba
         "(the same arguments give the same file). Same format as data/paper.yaml, which documents it.",
         "",
         "The object travels along +x from its start to the goal. Each barrier spans the workspace in y.",
-        f"The rows ({across:.2f} m across the route nominally, {along:.2f} m along it) close in on the beam to pass: "
-        f"each passage leaves a base centre at least {team_corridor(n_robots, p):.2f} m, the rows abreast at their "
-        "closest." if n_robots >= ROWS_FROM else
+        f"The rows ({across:.2f} m across the route nominally, {along:.2f} m along it) close in on the beam where a "
+        f"passage is narrower; each leaves a base centre at least {team_corridor(n_robots, p):.2f} m, the rows "
+        "abreast at their closest." if n_robots >= ROWS_FROM else
         f"The passages, at most {widest} m wide, are narrower than the nominal formation ({across:.2f} m across the "
         "route), so the team reconfigures to pass." if across > widest else
         f"The nominal formation ({across:.2f} m across the route, {along:.2f} m along it) passes the passages (at most "
