@@ -83,12 +83,11 @@ def narrowest_passed(n_robots: int, shape: str, formulation: str, bound: float, 
               f" ({trials[-1]['stage']}) {trials[-1]['reason'][:120]}", flush=True)
         return trials[-1]["passed"]
 
-    hi = TARGET * bound
+    hi, lo = TARGET * bound, bound  # lo: the widest width failed so far (the bound, before any)
     while not passes(hi):
         if short or hi + 0.15 * bound > widest * bound:
             return None, trials
-        hi += 0.15 * bound
-    lo = bound
+        lo, hi = hi, hi + 0.15 * bound
     while not short and hi - lo > tolerance:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if passes(mid) else (mid, hi)
