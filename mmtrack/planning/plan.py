@@ -19,7 +19,7 @@ side); at most `footprint.max_replans` times, each recorded in `replans`. Before
 planner tries `footprint.fallback_formulation` on the same path, and a re-plan follows the fallback's
 failure (so the default re-plans as the paper's formulation alone would). All of it within
 `footprint.time_budget_s` (wall clock, checked between attempts, MAPS^2 iterations of a re-plan, and the
-footprint planner's march steps and windows): past it, the error names the passage (the obstacle pair,
+footprint planner's march steps and windows, and SNOPT's time limit in a window): past it, the error names the passage (the obstacle pair,
 its width), the times and what was tried. The robustness reported is always the scenario's own phi's.
 A first plan whose smoothing violates phi is planned again
 with the next seed (the same budget, recorded the same way).

@@ -62,18 +62,20 @@ def _add_window_rows(prog: MathematicalProgram, pr: Problem, ks: int, ke: int, a
 
 
 def solve_window(pr: Problem, ks: int, ke: int, active: list[set[int]], b: np.ndarray,
-                 th: np.ndarray) -> WindowSolution:
+                 th: np.ndarray, deadline: float | None = None) -> WindowSolution:
     """SNOPT on eq_passage:opt over steps ks..ke from b (K+1, N, 2) (and headings th (K+1, N) for
-    unicycles); b[ks - 1] (and b[ke + 1] if ke < K) stay as given."""
+    unicycles); b[ks - 1] (and b[ke + 1] if ke < K) stay as given. Past `deadline` (perf_counter, s)
+    SNOPT stops (its "Time limit", CPU seconds: one window does not overrun a time budget by minutes)."""
     N = pr.N
     n = ke - ks + 1
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(n, 2 * N, "b")
     _add_window_rows(prog, pr, ks, ke, active, b, x)
-    options = None
+    options = SolverOptions()
+    if deadline is not None:
+        options.SetOption(SnoptSolver.id(), "Time limit", max(deadline - time.perf_counter(), 1.0))
     if not pr.params.holonomic:
         k0, th_var = add_unicycle_rows(prog, pr, ks, ke, b, x, th)
-        options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", pr.params.unicycle_optimality_tolerance)
     prog.SetInitialGuess(x, b[ks: ke + 1].reshape(n, 2 * N))
     t0 = time.perf_counter()

@@ -49,7 +49,7 @@ def _round(pr: Problem, active: list[set[int]], b_warm: np.ndarray, th: np.ndarr
     for ks, ke in cut:
         if (late := out_of_time(pr, ks, ke, deadline)) is not None:
             raise late
-        w = solve_window(pr, ks, ke, active, b, th_sol)
+        w = solve_window(pr, ks, ke, active, b, th_sol, deadline)
         b[ks: ke + 1] = w.b
         th_sol = w.th
         solve_time += w.time_s
