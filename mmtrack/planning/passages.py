@@ -34,8 +34,10 @@ bisected between the last success and the failure to `tolerance`. The bound is t
 stations (the object crosses all of them), the middle first; a later station is first reached by
 carrying the binding configuration there at the bound so far, and only where that fails searched
 from the starts above the bound. The result depends on the starts (measured: to about 0.1 m for four
-robots), and a solve at the edge of feasibility was once seen to end differently in two runs of the
-same inputs (four robots, 1.11 against 1.19 m), so do not expect bit-for-bit repeats.
+robots), and it is not bit-for-bit reproducible across processes: an infeasible solve from the same
+start at the same width ends at a different point in another process (measured: three robots in the
+slot give 0.906 m with PYTHONHASHSEED=0 and 0.918 m with 1, 2 and 3; within a process it repeats).
+The planner's error (`width_needed`) is limited by solves, not time, so it does not depend on the load.
 """
 from __future__ import annotations
 

@@ -19,10 +19,10 @@ side); at most `footprint.max_replans` times, each recorded in `replans`. Before
 planner tries `footprint.fallback_formulation` on the same path, and a re-plan follows the fallback's
 failure (so the default re-plans as the paper's formulation alone would). All of it within
 `footprint.time_budget_s` (wall clock, checked between attempts, MAPS^2 iterations of a re-plan, and the
-footprint planner's march steps and windows, and SNOPT's time limit in a window): past it, the error names the passage (the obstacle pair,
-its width), the times and what was tried. The robustness reported is always the scenario's own phi's.
-A first plan whose smoothing violates phi is planned again
-with the next seed (the same budget, recorded the same way).
+footprint planner's march steps and windows, and SNOPT's time limit in a window): past it, the error
+names the passage (the obstacle pair, its width), the times and what was tried. The robustness reported
+is always the scenario's own phi's. A first plan whose smoothing violates phi is planned again with the
+next seed (the same budget, recorded the same way).
 `run_plan(scenario, out_dir, force)` writes into a temporary directory beside `out_dir` and renames
 it into place only when everything succeeded, so an error never leaves a half-written result.
 """
