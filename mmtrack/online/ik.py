@@ -181,8 +181,7 @@ class OnlineIK:
         route: Route | None = None,
         yaw_o_ref: float | None = None,
     ) -> IKRecord:
-        """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start
-        q_prev (sum of n_q,).
+        """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start q_prev.
 
         `collision=False` drops both collision terms (no distance queries); `route` applies to this
         solve only (default `self.route`). A failed solve returns q_prev with `success=False` and the reason.
