@@ -7,6 +7,8 @@ These are plain numpy (no Drake) so the planners can call them cheaply; the obst
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 
@@ -39,11 +41,21 @@ def closest_points(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return pair
 
 
+class GapCrossing(NamedTuple):
+    """A path's crossing of the gap between polygons i < j: the gap's width (m) and middle (2,) m, the time
+    (s, interpolated along the crossing step)."""
+
+    i: int
+    j: int
+    width: float
+    middle: np.ndarray
+    time_s: float
+
+
 def gap_crossings(footprints: list[np.ndarray], p_xy: np.ndarray, t: np.ndarray,
-                  max_width: float) -> list[tuple[int, int, float, float]]:
+                  max_width: float) -> list[GapCrossing]:
     """Each crossing by the path `p_xy` (T, 2; m) at times `t` (T,; s) of the segment between two polygons'
-    closest points, where they are less than `max_width` (m) apart but do not touch:
-    (i, j, width (m), time (s), interpolated along the crossing step), i < j indices into `footprints`."""
+    closest points, where they are less than `max_width` (m) apart but do not touch; i, j index `footprints`."""
     out = []
     for i, a in enumerate(footprints):
         for j in range(i + 1, len(footprints)):
@@ -56,7 +68,8 @@ def gap_crossings(footprints: list[np.ndarray], p_xy: np.ndarray, t: np.ndarray,
                     continue
                 u, r = qb - qa, p_xy[k:k + 2] - qa
                 d = np.abs(u[0] * r[:, 1] - u[1] * r[:, 0]) / width  # the two samples' distances to the gap's line
-                out.append((i, j, width, float(t[k] + (t[k + 1] - t[k]) * d[0] / max(d.sum(), 1e-12))))
+                out.append(GapCrossing(i, j, width, 0.5 * (qa + qb),
+                                       float(t[k] + (t[k + 1] - t[k]) * d[0] / max(d.sum(), 1e-12))))
     return out
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from mmtrack.config.scenario import Scenario
-from mmtrack.core.geometry import closest_points, gap_crossings
+from mmtrack.core.geometry import gap_crossings
 from mmtrack.core.hold import held_values
 from mmtrack.core.unicycle import lateral_unit
 from mmtrack.model.arm_model import ArmModel
@@ -212,13 +212,12 @@ def passages(scenario: Scenario, log: pd.DataFrame, distances: DistanceSeries) -
     p, t = log[["object_x", "object_y"]].to_numpy(), log.t.to_numpy()
     obstacles = scenario.obstacles
     out = []
-    for i, j, width, tc in gap_crossings([o.footprint for o in obstacles], p, t, narrow):
-        near = np.linalg.norm(p - 0.5 * np.add(*closest_points(obstacles[i].footprint, obstacles[j].footprint)),
-                              axis=1) < reach
-        near &= np.abs(t - tc) < 60.0  # this visit, not a later one
+    for c in gap_crossings([o.footprint for o in obstacles], p, t, narrow):
+        near = np.linalg.norm(p - c.middle, axis=1) < reach
+        near &= np.abs(t - c.time_s) < 60.0  # this visit, not a later one
         k = int(np.flatnonzero(near)[np.argmin(distances.obstacle[near])])
-        out.append(Passage(f"{obstacles[i].name} | {obstacles[j].name}", width, tc, float(distances.obstacle[k]),
-                           distances.obstacle_pair[k]))
+        out.append(Passage(f"{obstacles[c.i].name} | {obstacles[c.j].name}", c.width, c.time_s,
+                           float(distances.obstacle[k]), distances.obstacle_pair[k]))
     return sorted(out, key=lambda q: q.time_s)
 
 

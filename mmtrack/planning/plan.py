@@ -403,8 +403,8 @@ def narrowest_gap(scenario: Scenario, plan: PlanResult) -> str | None:
                               math.inf)
     if not crossings:
         return None
-    i, j, _, tc = min(crossings, key=lambda c: c[2])
-    return _gap_words(scenario, plan, scenario.obstacles[i], scenario.obstacles[j], (tc, tc))
+    c = min(crossings, key=lambda c: c.width)
+    return _gap_words(scenario, plan, scenario.obstacles[c.i], scenario.obstacles[c.j], (c.time_s, c.time_s))
 
 
 def _tried(scenario: Scenario, replans: list[dict]) -> str:
