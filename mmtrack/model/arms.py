@@ -26,9 +26,14 @@ def arm_models(team: TeamSpec) -> list[ArmModel]:
     return [arm_model(team)] * team.n_robots
 
 
+def robot_size(arm: ArmModel) -> int:
+    """A robot's number of coordinates n_q: its base's 3 (`BASE_JOINTS`) and its arm's joints."""
+    return len(BASE_JOINTS) + arm.n_joints
+
+
 def robot_sizes(team: TeamSpec) -> list[int]:
-    """Each robot's number of coordinates n_q = 3 + its arm's joints."""
-    return [len(BASE_JOINTS) + arm.n_joints for arm in arm_models(team)]
+    """Each robot's n_q (`robot_size`), in robot order."""
+    return [robot_size(arm) for arm in arm_models(team)]
 
 
 def robot_slices(team: TeamSpec) -> list[slice]:

@@ -40,7 +40,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
 from mmtrack.model.arm_model import ArmModel, Collision, Visual
-from mmtrack.model.arms import BASE_JOINTS, arm_models, robot_slices
+from mmtrack.model.arms import arm_models, robot_size, robot_slices
 from mmtrack.model.grasp import bushing_legs, grasp_frames
 from mmtrack.model.obstacles import OBSTACLE_RGBA, obstacle_shape
 
@@ -66,8 +66,8 @@ class Robot:
 
     @property
     def n_q(self) -> int:
-        """The robot's coordinates: its base's 3 and its arm's joints."""
-        return len(BASE_JOINTS) + self.arm.n_joints
+        """The robot's coordinates: its base's 3 and its arm's joints (`arms.robot_size`)."""
+        return robot_size(self.arm)
 
 
 @dataclass
@@ -101,9 +101,8 @@ class Team:
 
     @property
     def slices(self) -> list[slice]:
-        """Robot i's coordinates in the team's stacked vectors (robot-major paper order)."""
-        ends = np.cumsum([r.n_q for r in self.robots])
-        return [slice(int(e) - r.n_q, int(e)) for e, r in zip(ends, self.robots)]
+        """Robot i's coordinates in the team's stacked vectors (robot-major paper order, `arms.robot_slices`)."""
+        return robot_slices(self.scenario.team)
 
 
 def new_plant(config: MultibodyPlantConfig) -> MultibodyPlant:
