@@ -11,7 +11,7 @@ import pytest
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from mmtrack.model import panda
+from mmtrack.model import panda, urdf_arm
 
 # Franka Emika's published (modified, Craig) DH parameters of the Panda: a_{i-1}, d_i, alpha_{i-1}.
 DH = [
@@ -117,19 +117,19 @@ def test_cache_is_keyed_and_interrupted_conversion_never_loads(tmp_path, monkeyp
     import importlib.metadata
 
     assert importlib.metadata.version("example-robot-data") in panda.cache_key()
-    real_convert = panda._convert
+    real_convert = urdf_arm.convert
 
-    def interrupted(src, dst):
-        real_convert(src, dst)
+    def interrupted(arm, src, dst):
+        real_convert(arm, src, dst)
         (dst / "manifest.json").unlink()
         raise KeyboardInterrupt  # as if the user pressed Ctrl-C before the manifest was written
 
-    monkeypatch.setattr(panda, "_convert", interrupted)
+    monkeypatch.setattr(urdf_arm, "convert", interrupted)
     with pytest.raises(KeyboardInterrupt):
         panda.prepare_panda(tmp_path)
     assert not (tmp_path / panda.cache_key()).exists()
     assert [p.name for p in tmp_path.iterdir()] == []
-    monkeypatch.setattr(panda, "_convert", real_convert)
+    monkeypatch.setattr(urdf_arm, "convert", real_convert)
     folder = panda.prepare_panda(tmp_path)
     assert (folder / "manifest.json").is_file() and folder.name == panda.cache_key()
     assert panda.prepare_panda(tmp_path) == folder  # second call reuses the cache
