@@ -37,14 +37,14 @@ def test_registry_matches_the_scenario_names():
 
 def test_unknown_arm_is_one_line_naming_the_field(tmp_path, capsys):
     data = yaml.safe_load(scenario_path("quick").read_text())
-    data["team"]["arm"] = "ur5"
+    data["team"]["arm"] = "x"
     with pytest.raises(ScenarioError) as e:
         scenario_from_dict(data)
-    assert str(e.value) == "team.arm: unknown arm 'ur5'; known: panda"
+    assert str(e.value) == "team.arm: unknown arm 'x'; known: panda, ur5"
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
     assert main(["check", str(path)]) == 2
-    assert capsys.readouterr().err.strip() == "mmtrack: error: team.arm: unknown arm 'ur5'; known: panda"
+    assert capsys.readouterr().err.strip() == "mmtrack: error: team.arm: unknown arm 'x'; known: panda, ur5"
 
 
 @pytest.mark.parametrize("name", ARM_LIST)

@@ -44,7 +44,7 @@ _STRICT = FIELDS_CONFIG
 DEFAULT_TIME_STEP = 1.0e-2  # s
 REFERENCE_PHYSICS = {"team.grasp_model": "bushing", "simulation.plant.time_step": 1.0e-3}
 # The arm models `team.arm` may name: the keys of mmtrack.model.arms.ARMS (tests/test_arms.py checks).
-ARM_NAMES = ("panda",)
+ARM_NAMES = ("panda", "ur5")
 
 
 @dataclass(config=_STRICT)

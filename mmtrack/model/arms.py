@@ -11,8 +11,10 @@ import numpy as np
 from mmtrack.config.scenario import TeamSpec
 from mmtrack.model.arm_model import ArmModel
 from mmtrack.model.panda import PANDA
+from mmtrack.model.ur5 import UR5
 
-ARMS: dict[str, ArmModel] = {PANDA.name: PANDA}  # its keys are config.scenario.ARM_NAMES (tests/test_arms.py)
+# Its keys are config.scenario.ARM_NAMES (tests/test_arms.py).
+ARMS: dict[str, ArmModel] = {arm.name: arm for arm in (PANDA, UR5)}
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")  # a mobile base's planar joints: m, m, rad
 
 
