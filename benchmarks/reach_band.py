@@ -1,4 +1,4 @@
-"""The footprint planner's reach band, measured on the Panda (`mmtrack.model.reach`).
+"""The footprint planner's reach band, measured on each robot's arm (`mmtrack.model.reach`).
 
 For each robot of the scenario: a map of base positions on a grid in its grasp frame (x along its
 outward bearing, y to its left, origin at its grasp point; the object centre at x = -grasp_radius)
@@ -25,7 +25,7 @@ import numpy as np
 
 from mmtrack.config.scenario import Scenario, load_scenario
 from mmtrack.model.formation import R_WO_yaw, grasp_points_O
-from mmtrack.model.reach import ReachModel, band_boundary, in_band, reach_map
+from mmtrack.model.reach import band_boundary, in_band, reach_map, reach_models
 from mmtrack.online.ik import OnlineIK, run_references
 from mmtrack.planning.plan import plan_offline
 
@@ -66,7 +66,8 @@ def main() -> None:
     if args.along_plan:
         along_plan(s)
         return
-    model = ReachModel(s)
+    models = reach_models(s)
+    model = models[0]
     p = s.footprint
     print(f"{s.name}: band reach_max {p.reach_max} m, reach_object_distance {p.reach_object_distance} m; "
           f"margins: joints "
@@ -74,10 +75,11 @@ def main() -> None:
     failures = 0
     for i in range(s.team.n_robots):
         t0 = time.perf_counter()
+        model = models[i]
         xs, ys, holds = reach_map(model, i, args.spacing)
         u, g = model.outward(i), model.grasp_point(i)
         v = np.array([-u[1], u[0]])
-        print(f"\nrobot {i} (x -> outward, rows y from {ys[-1]:+.2f} down to {ys[0]:+.2f} m, "
+        print(f"\nrobot {i}, {model.arm.name} (x -> outward, rows y from {ys[-1]:+.2f} down to {ys[0]:+.2f} m, "
               f"columns x from {xs[0]:+.2f} m):")
         for r in range(len(ys) - 1, -1, -1):
             row = ""

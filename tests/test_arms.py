@@ -12,7 +12,7 @@ from mmtrack.app.cli import main
 from mmtrack.config.notebook import scenario_path
 from mmtrack.config.scenario import ARM_NAMES, ScenarioError, load_scenario, scenario_from_dict
 from mmtrack.model.arm_model import ArmModel
-from mmtrack.model.arms import ARMS, arm_model, robot_sizes, robot_slices
+from mmtrack.model.arms import ARMS, arm_models, robot_sizes, robot_slices
 from mmtrack.model.initial import initial_configuration
 from mmtrack.model.team import add_team
 from mmtrack.sim.control import gains
@@ -92,7 +92,7 @@ def test_collision_groups_name_bodies_that_cover_the_arm(name):
 
 def test_team_sizes_come_from_the_arm(quick):
     s = dataclasses.replace(quick, team=dataclasses.replace(quick.team, n_robots=3))
-    arm = arm_model(s.team)
+    arm = arm_models(s.team)[0]
     team = add_team(DiagramBuilder(), s, initial_configuration(s), collision="none")
     n_q = 3 + arm.n_joints
     assert [r.n_q for r in team.robots] == robot_sizes(s.team) == [n_q] * 3
@@ -103,7 +103,7 @@ def test_team_sizes_come_from_the_arm(quick):
 
 
 def test_arm_gains_of_the_wrong_length_name_the_field(quick):
-    short = dataclasses.replace(quick.controller, kp_arm=quick.controller.kp_arm[:-1])
+    short = dataclasses.replace(quick.controller, kp_arm=ARMS["panda"].kp[:-1])
     with pytest.raises(ScenarioError) as e:
         gains(short, quick.team)
     assert e.value.field == "controller.kp_arm" and "joints" in e.value.reason
@@ -116,4 +116,4 @@ def test_cli_check_refuses_arm_gains_of_the_wrong_length(tmp_path, capsys):
     path.write_text(yaml.safe_dump(data))
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "mmtrack: error: controller.kv_arm: 6 gains for the panda's 7 joints (team.arm)"
+    assert err == "mmtrack: error: controller.kv_arm: 6 gains for the panda's 7 joints"

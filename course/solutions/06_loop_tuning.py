@@ -5,12 +5,14 @@ def loop_tuning(object_mass_kg):
     from mmtrack.config.scenario import ControllerParams, scenario_from_dict
     from mmtrack.course.exercises.loop_tuning import variant_data
     from mmtrack.evaluation.lyapunov import predicted_sag, sag_team
+    from mmtrack.model.arms import arm_models
+    from mmtrack.sim.control import arm_gains
 
     # quick.yaml's gains hold 2 kg: the box's weight, which the paper's law leaves to the PD springs,
     # hangs on joints 1-4 (the wrist's 12 N*m limit leaves it at quick.yaml's gains)
     scenario = scenario_from_dict(variant_data(object_mass_kg))  # quick.yaml with your box
     team = sag_team(scenario)
-    kp, kv = scenario.controller.kp_arm, scenario.controller.kv_arm
+    kp, kv = (tuple(g) for g in arm_gains(scenario.controller, arm_models(scenario.team)[0]))
 
     def stiffer(s):  # joints 1-4 s times stiffer, K_v by sqrt(s): the same damping ratio
         return {"kp_arm": tuple(k * s for k in kp[:4]) + tuple(kp[4:]),

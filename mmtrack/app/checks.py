@@ -21,7 +21,7 @@ def check_scenario(scenario: Scenario) -> list[str]:
     initial configuration (reachable grasps, no collision, inside the workspace); return short
     summary lines. Raises ScenarioError naming the field."""
     s = scenario
-    gains(s.controller, s.team)  # one arm gain per joint of team.arm
+    gains(s.controller, s.team)  # an arm gain override has one gain per joint of every robot's arm
     task_lines = check_task(s)
     builder = DiagramBuilder()
     team = add_team(builder, s, initial_configuration(s))  # raises for unreachable grasps
@@ -48,7 +48,7 @@ def check_scenario(scenario: Scenario) -> list[str]:
     lines = [
         f"scenario {s.name!r}: workspace x {list(s.workspace.x)}, y {list(s.workspace.y)} m, "
         f"{len(s.obstacles)} obstacles",
-        f"team: {team.n} mobile {s.team.arm} arms, formation radius {s.team.formation_radius} m, "
+        f"team: {team.n} mobile {_arm_list(s.team.arm_names())} arms, formation radius {s.team.formation_radius} m, "
         f"grasp {s.team.grasp_model}; "
         f"object {list(s.object.size)} m, {s.object.mass} kg at {list(s.object.start)}",
         f"initial configuration: grasps reached, min base gap {gaps.min():.2f} m"
@@ -131,3 +131,8 @@ def check_margins(scenario: Scenario, phi: Formula) -> list[str]:
         return []
     return [f"maps2: descent_margin {m.descent_margin:g} m >= reach radius {', '.join(f'{r:g}' for r in deep)} m: "
             "samples descend towards those waypoints' centres (the hinge never reaches zero)"]
+
+
+def _arm_list(names: list[str]) -> str:
+    """'panda' for a team of one arm model, else each robot's ('panda, panda, ur5')."""
+    return names[0] if len(set(names)) == 1 else "(" + ", ".join(names) + ")"

@@ -153,6 +153,19 @@ class BushingSpec:
 
 
 @dataclass(config=_STRICT)
+class RobotSpec:
+    """One robot of `team.robots`."""
+
+    arm: str | None = None  # its arm model, one of ARM_NAMES; null: `team.arm`
+
+    @model_validator(mode="after")
+    def _known_arm(self):
+        if self.arm is not None and self.arm not in ARM_NAMES:
+            raise ValueError(f"arm: unknown arm {self.arm!r}; known: {', '.join(ARM_NAMES)}")
+        return self
+
+
+@dataclass(config=_STRICT)
 class TeamSpec:
     """N mobile manipulators (the arm of `arm` on a mobile base) around the object (`mmtrack.model.formation`).
 
@@ -166,8 +179,11 @@ class TeamSpec:
 
     n_robots: int = Field(ge=2, le=6)
     # Every robot's arm: a model of mmtrack.model.arms (its file, joints, limits, postures, grasp frames,
-    # collision groups).
+    # collision groups, default gains, reach band).
     arm: str = "panda"
+    # Per robot (n_robots entries, robot order), e.g. [{arm: panda}, {arm: panda}, {arm: ur5}]; null: every
+    # robot carries `arm`.
+    robots: list[RobotSpec] | None = None
     formation: Literal["ring", "rows"] = "ring"
     formation_radius: float = Field(default=0.8, gt=0)
     formation_angle_deg: float = 0.0
@@ -181,7 +197,13 @@ class TeamSpec:
     def _known_arm(self):
         if self.arm not in ARM_NAMES:
             raise ValueError(f"arm: unknown arm {self.arm!r}; known: {', '.join(ARM_NAMES)}")
+        if self.robots is not None and len(self.robots) != self.n_robots:
+            raise ValueError(f"robots: {len(self.robots)} entries for the team's {self.n_robots} robots (n_robots)")
         return self
+
+    def arm_names(self) -> list[str]:
+        """Each robot's arm model name, robot order."""
+        return [r.arm or self.arm for r in self.robots] if self.robots is not None else [self.arm] * self.n_robots
 
 
 @dataclass(config=_STRICT)
@@ -346,7 +368,7 @@ class IKParams:
 class ControllerParams:
     """Joint PD + gravity compensation, eq_passage:control (paper Section 3.4).
 
-    Gains per joint group: base (x, y, yaw) and arm (one per joint of `team.arm`). Units N/m, N*s/m for
+    Gains per joint group: base (x, y, yaw) and arm (one per joint of the robot's arm). Units N/m, N*s/m for
     the prismatic base joints, N*m/rad, N*m*s/rad for the revolute joints.
     """
 
@@ -354,11 +376,10 @@ class ControllerParams:
     # 0.06 s here (2 cm at the paper's 0.35 m/s), damping ratio ~0.8 with the ~60 kg robot.
     kp_base: tuple[float, float, float] = (40000.0, 40000.0, 6000.0)
     kv_base: tuple[float, float, float] = (2400.0, 2400.0, 600.0)
-    # Stiff enough that the object's weight, which the law does not compensate, sags it by
-    # under 1 mm; the wrist damping stays below the explicit-step stability limit at 1 ms.
-    # The Panda's gains (`team.arm: panda`); one per joint of the arm.
-    kp_arm: tuple[float, ...] = (6000.0, 6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0)
-    kv_arm: tuple[float, ...] = (150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0)
+    # The arm gains: null takes each robot's from its arm model (`ArmModel.kp`, `kv`: the Panda's 6000 .. 200,
+    # 150 .. 4); a list overrides them for every robot, one per joint (every arm of the team needs that many).
+    kp_arm: tuple[float, ...] | None = None
+    kv_arm: tuple[float, ...] | None = None
 
     # implicit: the K_p, K_v terms are the plant's joint-actuator PD controllers, which SAP
     # integrates implicitly; Drake's InverseDynamics adds g(q). explicit: a Python LeafSystem
@@ -374,7 +395,7 @@ class ControllerParams:
     @model_validator(mode="after")
     def _positive(self):
         for name in ("kp_base", "kv_base", "kp_arm", "kv_arm"):
-            if min(getattr(self, name), default=0.0) <= 0:
+            if min(getattr(self, name) or (), default=1.0) <= 0:
                 raise ValueError(f"{name}: gains must be positive")
         return self
 

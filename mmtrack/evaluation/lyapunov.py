@@ -38,6 +38,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack.config.scenario import ControllerParams, Scenario
 from mmtrack.core.disturbances import Disturbance, DisturbanceKind, SinusoidalDisturbance, make_disturbance
 from mmtrack.core.hold import add_held_reference
+from mmtrack.model.arms import arm_models
 from mmtrack.model.initial import initial_configuration
 from mmtrack.model.team import Team, add_team
 from mmtrack.sim.arm import Arm, Trajectory, paper_law, sample_initial_states, simulate_arm
@@ -372,7 +373,7 @@ def multirate_study(
     ref = smooth_reference(arm.q_nominal, amp, period)
     rows = []
     for s in gain_scales:
-        law = paper_law(arm, scaled_params(arm.scenario.controller, s))
+        law = paper_law(arm, scaled_params(arm.scenario.controller, arm.model, s))
         for rate in rates_hz:
             traj = simulate_arm(arm, law, arm.q_nominal, q_des=ref, update_rate_hz=rate, duration=duration,
                                 sample_dt=max(arm.time_step, 1e-3))
@@ -543,7 +544,7 @@ def team_sag_study(
     rows = []
     for s in gain_scales:
         for ff in (False, True):
-            params = _with_feedforward(scaled_params(scenario.controller, s), ff)
+            params = _with_feedforward(scaled_params(scenario.controller, arm_models(scenario.team)[0], s), ff)
             run = simulate_team(scenario, duration=duration, params=params, q0=q0)
             tail = run.t >= duration - 0.5
             rows.append(

@@ -49,6 +49,10 @@ class ArmModel:
     R_L0E_ready: tuple[tuple[float, float, float], ...]  # E's orientation in L0 at q_ready (3 x 3 rows)
     hand_group: tuple[str, ...]  # bodies rigidly attached to E: the grasp fixes them to the object
     grasp_contact: tuple[str, ...]  # bodies touching the object at the grasp: physics ignores those contacts
+    # Default gains of eq_passage:control, one per joint: N*m/rad and N*m*s/rad (`controller.kp_arm`, `kv_arm`
+    # override them).
+    kp: tuple[float, ...]
+    kv: tuple[float, ...]
     add_to_plant: Callable[..., object]
     prepare: Callable[[], Path]
     read_limits: Callable[[], JointLimits]

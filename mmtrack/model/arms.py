@@ -1,4 +1,5 @@
-"""The arm models (`ArmModel`) by name, as `team.arm` names them, and the sizes of a robot's coordinates.
+"""The arm models (`ArmModel`) by name, as `team.arm` and `team.robots[i].arm` name them, and the sizes of a
+robot's coordinates.
 
 A robot's generalised coordinates in the paper's order are q_i = [b_x, b_y, yaw, θ_1..θ_n]: its base's
 `BASE_JOINTS` then its arm's joints, n_q = 3 + n (`robot_sizes`). The team's vectors stack them robot by
@@ -18,14 +19,14 @@ ARMS: dict[str, ArmModel] = {arm.name: arm for arm in (PANDA, UR5)}
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")  # a mobile base's planar joints: m, m, rad
 
 
-def arm_model(team: TeamSpec) -> ArmModel:
-    """The ArmModel of the team's `team.arm`."""
-    return ARMS[team.arm]
-
-
 def arm_models(team: TeamSpec) -> list[ArmModel]:
-    """Each robot's ArmModel in robot order (every robot carries `team.arm` today)."""
-    return [arm_model(team)] * team.n_robots
+    """Each robot's ArmModel in robot order (`team.robots[i].arm`, default `team.arm`)."""
+    return [ARMS[name] for name in team.arm_names()]
+
+
+def distinct_arms(team: TeamSpec) -> list[ArmModel]:
+    """The team's arm models, each once, in order of first appearance."""
+    return list({arm.name: arm for arm in arm_models(team)}.values())
 
 
 def robot_size(arm: ArmModel) -> int:

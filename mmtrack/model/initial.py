@@ -47,16 +47,15 @@ def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None
         ik.AddOrientationConstraint(r.E, RotationMatrix(), plant.world_frame(), X_WG.rotation(), 0.0)
         arm = r.q_indices[3:]
         prog.AddQuadraticErrorCost(np.eye(len(arm)) * 1e-2, ready[r.index], qv[arm])
-    prog.SetInitialGuess(qv, q)
-    result = Solve(prog)
-    q_sol = result.GetSolution(qv)
-    ctx = plant.CreateDefaultContext()
-    plant.SetPositions(ctx, q_sol)
-    for r in team.robots:
-        X_WE = r.E.CalcPoseInWorld(ctx)
-        X_WG = X_WO @ team.X_OG[r.index]
-        err_p = np.linalg.norm(X_WE.translation() - X_WG.translation())
-        err_R = X_WE.rotation().inverse().multiply(X_WG.rotation()).ToAngleAxis().angle()
+    guess = q
+    for _ in range(2):  # SNOPT may stop short of the tolerance (a mixed team): once more from where it stopped
+        prog.SetInitialGuess(qv, guess)
+        result = Solve(prog)
+        q_sol = guess = result.GetSolution(qv)
+        errors = _tcp_errors(team, q_sol)
+        if result.is_success() and all(p <= 1e-6 and R <= 1e-5 for p, R in errors):
+            break
+    for r, (err_p, err_R) in zip(team.robots, errors):
         if not result.is_success() or err_p > 1e-6 or err_R > 1e-5:
             raise ScenarioError(
                 "team.formation_radius",
@@ -65,3 +64,16 @@ def initial_configuration(scenario: Scenario, headings: np.ndarray | None = None
                 "change formation_radius, grasp_radius or base.height",
             )
     return q_sol[team.q_indices]
+
+
+def _tcp_errors(team, q: np.ndarray) -> list[tuple[float, float]]:
+    """Each robot's TCP error from its grasp frame at the plant positions q: position (m), angle (rad)."""
+    plant, X_WO = team.plant, X_WO_start(team.scenario)
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q)
+    out = []
+    for r in team.robots:
+        X_WE, X_WG = r.E.CalcPoseInWorld(ctx), X_WO @ team.X_OG[r.index]
+        out.append((float(np.linalg.norm(X_WE.translation() - X_WG.translation())),
+                    X_WE.rotation().inverse().multiply(X_WG.rotation()).ToAngleAxis().angle()))
+    return out

@@ -93,6 +93,10 @@ PANDA = ArmModel(
     # The fixed joints after panda_joint7 attach these to the TCP.
     hand_group=("panda_link7", "panda_link8", "panda_hand", "panda_leftfinger", "panda_rightfinger"),
     grasp_contact=("panda_hand", "panda_leftfinger", "panda_rightfinger"),
+    # Stiff enough that the object's weight, which the law does not compensate, sags it by under 1 mm; the
+    # wrist damping stays below the explicit-step stability limit at 1 ms.
+    kp=(6000.0, 6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0),
+    kv=(150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0),
     add_to_plant=add_panda,
     prepare=prepare_panda,
     read_limits=joint_limits,

@@ -1,4 +1,5 @@
-"""Where a base can stand so that its arm (`team.arm`) holds its grasp: the reach band of the footprint planner.
+"""Where a base can stand so that its arm (per arm model of the team) holds its grasp: the footprint
+planner's reach band.
 
 Measured on the team's kinematic model: one mobile arm (base x, y, yaw joints, the arm on
 top at `team.base.height`) and the object at its start height and yaw, welded to the world.
@@ -33,7 +34,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
-from mmtrack.model.arms import arm_model
+from mmtrack.model.arm_model import ArmModel
+from mmtrack.model.arms import arm_models, distinct_arms
 from mmtrack.model.grasp import grasp_frames
 from mmtrack.model.team import add_mobile_base, mount_on_base
 
@@ -58,15 +60,16 @@ class Hold:
 
 
 class ReachModel:
-    """One mobile arm beside the object of `scenario` (object at the world origin, start height and yaw)."""
+    """One mobile arm (`arm`, default the first robot's) beside the object of `scenario` (object at the world
+    origin, start height and yaw); `hold(i, ...)` is meaningful for the robots carrying that arm."""
 
     def __init__(self, scenario: Scenario, joint_margin: float = JOINT_MARGIN, clearance: float = CLEARANCE,
-                 sigma_min: float = SIGMA_MIN):
+                 sigma_min: float = SIGMA_MIN, arm: ArmModel | None = None):
         self.scenario = s = scenario
         self.joint_margin, self.clearance, self.sigma_min = joint_margin, clearance, sigma_min
         builder = DiagramBuilder()
         plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
-        self.arm = arm = arm_model(s.team)
+        self.arm = arm = arm_models(s.team)[0] if arm is None else arm
         model = arm.add(plant, "robot", collision="sphere", visual="none")
         _, base = add_mobile_base(plant, s, model, 0)
         mount_on_base(plant, s, arm, model, base)
@@ -122,6 +125,12 @@ class ReachModel:
                 sigma = float(np.linalg.svd(J, compute_uv=False).min())
                 return Hold(sigma >= self.sigma_min, qs, sigma)
         return Hold(False, None, 0.0)
+
+
+def reach_models(scenario: Scenario, **margins) -> list[ReachModel]:
+    """Each robot's ReachModel, robot order: one per arm model of the team, shared by the robots carrying it."""
+    by_name = {arm.name: ReachModel(scenario, arm=arm, **margins) for arm in distinct_arms(scenario.team)}
+    return [by_name[arm.name] for arm in arm_models(scenario.team)]
 
 
 def in_band(scenario: Scenario, model: ReachModel, i: int, b_W: np.ndarray) -> bool:

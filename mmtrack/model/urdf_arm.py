@@ -10,7 +10,7 @@ loads. Nothing is downloaded.
 `urdf_text` rewrites the URDF for Drake: mesh URLs into the cache, the chosen collision geometry (the
 meshes, whose convex hulls Drake uses; the bounding box per link; a sphere set covering each box, for
 AutoDiff signed distances, which Drake supports only for pairs with a sphere; or none) and visual
-geometry, no safety controllers or joint friction, and the model's own edits (`UrdfArm.edit`). `add`
+geometry, no safety controllers or joint friction, after the model's own edits (`UrdfArm.edit`). `add`
 parses it into a plant with joint actuators carrying the URDF's effort limits.
 """
 from __future__ import annotations
@@ -44,7 +44,8 @@ class UrdfArm:
     meshes: str  # the folder holding visual/ and collision/ meshes, relative to the package folder
     package: str  # the package name the rewritten URDF's mesh URLs use
     converter_version: int  # raise it when the conversion changes: the cache folder's name changes with it
-    # The model's own edits of the parsed URDF (fixed fingers, dropped links, ...), applied last.
+    # The model's own edits of the parsed URDF (fixed fingers, dropped links, an added tool, ...), applied
+    # before anything else reads it (the link boxes included).
     edit: Callable[[ET.Element], None] = lambda root: None
 
 
@@ -132,7 +133,7 @@ def convert(arm: UrdfArm, src: Path, dst: Path) -> None:
             (dst / kind / f"{stem}.obj").write_text(text)
             for name, data in (textures or {}).items():
                 (dst / kind / name).write_bytes(data)
-    root = ET.parse(src / arm.urdf).getroot()
+    root = source_root(arm, src)
     boxes = {}
     for link in root.findall("link"):
         pts = _link_points(arm, link, src)
@@ -156,12 +157,19 @@ def prepare(arm: UrdfArm, root: Path | None = None) -> Path:
     return final
 
 
+def source_root(arm: UrdfArm, src: Path) -> ET.Element:
+    """The arm's URDF from the package folder `src`, parsed, with the model's edits."""
+    root = ET.parse(src / arm.urdf).getroot()
+    arm.edit(root)
+    return root
+
+
 @lru_cache(maxsize=None)
 def _assets(arm: UrdfArm) -> tuple[Path, ET.Element, dict[str, LinkBox]]:
     folder = prepare(arm)
     manifest = json.loads((folder / "manifest.json").read_text())
     boxes = {k: LinkBox(tuple(v["p_LC"]), tuple(v["size"])) for k, v in manifest["link_boxes"].items()}
-    return folder, ET.parse(source_dir(arm) / arm.urdf).getroot(), boxes
+    return folder, source_root(arm, source_dir(arm)), boxes
 
 
 def link_boxes(arm: UrdfArm) -> dict[str, LinkBox]:
@@ -261,7 +269,6 @@ def urdf_text(arm: UrdfArm, model_name: str, collision: Collision = "mesh", visu
         _set_collisions(arm, link, collisions, collision, boxes)
     for joint in root.findall("joint"):
         _plain_joint(joint)
-    arm.edit(root)
     return ET.tostring(root, encoding="unicode")
 
 

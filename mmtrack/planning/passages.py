@@ -59,7 +59,8 @@ from mmtrack.config.scenario import Obstacle, Scenario
 from mmtrack.core.geometry import closest_points, counter_clockwise
 from mmtrack.core.shapes.polygon import prism_mesh
 from mmtrack.model import formation
-from mmtrack.model.arms import BASE_JOINTS, arm_model
+from mmtrack.model.arm_model import ArmModel
+from mmtrack.model.arms import BASE_JOINTS, arm_models
 from mmtrack.model.grasp import grasp_frames
 from mmtrack.model.reach import CLEARANCE, JOINT_MARGIN
 from mmtrack.model.team import _register_base_geometry, add_mobile_base, mount_on_base
@@ -189,13 +190,13 @@ class _BoundPlant:
         builder = DiagramBuilder()
         plant, sg = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
         self.scenario, self.passage, self.plant, self.growth = scenario, passage, plant, growth
-        self.arm = arm = arm_model(scenario.team)
-        models = [arm.add(plant, f"robot{i}", collision="sphere", visual="none") for i in range(scenario.team.n_robots)]
+        self.arms = arms = arm_models(scenario.team)
+        models = [arm.add(plant, f"robot{i}", collision="sphere", visual="none") for i, arm in enumerate(arms)]
         self.bases = []
         for i, model in enumerate(models):
             _, base = add_mobile_base(plant, scenario, model, i)
             _register_base_geometry(plant, scenario, base, "none")
-            mount_on_base(plant, scenario, arm, model, base)
+            mount_on_base(plant, scenario, arms[i], model, base)
             self.bases.append(base)
         yaw = math.radians(scenario.object.yaw_deg) - passage.yaw_WP
         self.X_PO = RigidTransform(RotationMatrix.MakeZRotation(yaw), [0, 0, scenario.object.start[2]])
@@ -207,9 +208,10 @@ class _BoundPlant:
         self._filter(sg, models, obj)
         self.diagram = builder.Build()
         self.context = plant.GetMyMutableContextFromRoot(self.diagram.CreateDefaultContext())
-        self.E = [plant.GetFrameByName(arm.tcp_frame, m) for m in models]
+        self.E = [plant.GetFrameByName(arm.tcp_frame, m) for arm, m in zip(arms, models)]
         self.X_PG = [self.X_PO @ X_OG for X_OG in grasp_frames(scenario)]
-        self.robot_q = [np.array([j.position_start() for j in self._robot_joints(m)]) for m in models]
+        self.robot_q = [np.array([j.position_start() for j in self._robot_joints(arm, m)])
+                        for arm, m in zip(arms, models)]
         self.lo, self.hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
         for q in self.robot_q:
             self.lo[q[3:]] += JOINT_MARGIN
@@ -218,12 +220,12 @@ class _BoundPlant:
     def arms_ready(self, q: np.ndarray) -> np.ndarray:
         """q (plant) with every arm at q_ready."""
         q = q.copy()
-        for rq in self.robot_q:
-            q[rq[3:]] = self.arm.ready()
+        for arm, rq in zip(self.arms, self.robot_q):
+            q[rq[3:]] = arm.ready()
         return q
 
-    def _robot_joints(self, model) -> list:
-        return [self.plant.GetJointByName(n, model) for n in BASE_JOINTS] + self.arm.joints_of(self.plant, model)
+    def _robot_joints(self, arm: ArmModel, model) -> list:
+        return [self.plant.GetJointByName(n, model) for n in BASE_JOINTS] + arm.joints_of(self.plant, model)
 
     def _add_pieces(self, growth: float) -> list:
         plant, p = self.plant, self.passage
@@ -249,8 +251,8 @@ class _BoundPlant:
         decl = CollisionFilterDeclaration()
         for m in models:
             decl.ExcludeWithin(plant.CollectRegisteredGeometries([plant.get_body(b) for b in plant.GetBodyIndices(m)]))
-        hands = plant.CollectRegisteredGeometries([plant.GetBodyByName(n, m) for m in models
-                                                   for n in self.arm.hand_group])
+        hands = plant.CollectRegisteredGeometries([plant.GetBodyByName(n, m) for arm, m in zip(self.arms, models)
+                                                   for n in arm.hand_group])
         decl.ExcludeWithin(hands)
         decl.ExcludeBetween(hands, GeometrySet(obj))
         decl.ExcludeWithin(plant.CollectRegisteredGeometries(list(self.piece_bodies)))
@@ -476,7 +478,7 @@ def _guesses(bp: _BoundPlant, station: float, margin: float, base: int | None = 
         q = bp.plant.GetDefaultPositions().copy()
         for i, rq in enumerate(bp.robot_q):
             face = math.atan2(g[i, 1] - b[i, 1], g[i, 0] - b[i, 0])
-            q[rq] = np.r_[b[i], face, bp.arm.ready()]
+            q[rq] = np.r_[b[i], face, bp.arms[i].ready()]
         js, jo, jw = bp.joints
         half = float(np.abs(b[:, 1]).max()) + s.team.base.radius + margin + GUESS_ROOM
         q[js], q[jo], q[jw] = -(station if base is None else station - b[base, 0]), -half, 2 * half

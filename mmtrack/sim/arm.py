@@ -1,4 +1,4 @@
-"""One arm (`team.arm`) for the control analysis: a standalone plant on a fixed or a mobile base, its
+"""One robot's arm for the control analysis: a standalone plant on a fixed or a mobile base, its
 dynamics terms, and its simulation under a joint-space law (`mmtrack.sim.control.ControlLaw`).
 
 Torques and disturbances enter through the plant's applied generalised force port: ideal
@@ -21,18 +21,18 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from mmtrack.config.scenario import ControllerParams, Scenario
 from mmtrack.core.disturbances import Disturbance
 from mmtrack.core.hold import add_held_reference
-from mmtrack.model.arms import arm_model
+from mmtrack.model.arm_model import ArmModel
+from mmtrack.model.arms import arm_models
 from mmtrack.model.team import BASE_EFFORT, add_mobile_base, mount_on_base, new_plant
-from mmtrack.sim.control import ControlLaw, PdGravityLaw, gains
+from mmtrack.sim.control import ControlLaw, PdGravityLaw, arm_gains
 
 
-def _arm_plant(scenario: Scenario, mobile: bool, time_step: float) -> tuple[MultibodyPlant, list]:
-    """A standalone finalised plant with one arm (no geometry), configured like the team's
+def _arm_plant(scenario: Scenario, arm: ArmModel, mobile: bool, time_step: float) -> tuple[MultibodyPlant, list]:
+    """A standalone finalised plant with one `arm` (no geometry), configured like the team's
     (`scenario.simulation.plant`) but with `time_step`; returns it and its joints in paper order."""
     config = copy.deepcopy(scenario.simulation.plant)
     config.time_step = time_step
     plant = new_plant(config)
-    arm = arm_model(scenario.team)
     model = arm.add(plant, arm.name, collision="none", visual="none")
     if mobile:
         joints, base = add_mobile_base(plant, scenario, model, 0)
@@ -46,7 +46,8 @@ def _arm_plant(scenario: Scenario, mobile: bool, time_step: float) -> tuple[Mult
 
 @dataclass
 class Arm:
-    """One arm on a fixed base (n coordinates, its joints) or a mobile base (3 + n: x, y, yaw, joints 1..n).
+    """Robot `robot`'s arm on a fixed base (n coordinates, its joints) or a mobile base (3 + n: x, y, yaw,
+    joints 1..n).
 
     `plant` is a standalone plant for the analysis (its own `context`); simulations build
     identical copies (`new_plant`). `time_step` 0 is a continuous plant, else discrete (SAP).
@@ -55,13 +56,14 @@ class Arm:
     scenario: Scenario
     mobile: bool = False
     time_step: float = 0.0
+    robot: int = 0
     plant: MultibodyPlant = field(init=False, repr=False)
     q_indices: np.ndarray = field(init=False, repr=False)
     v_indices: np.ndarray = field(init=False, repr=False)
     damping: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        self.plant, joints = _arm_plant(self.scenario, self.mobile, self.time_step)
+        self.plant, joints = _arm_plant(self.scenario, self.model, self.mobile, self.time_step)
         self.q_indices = np.array([j.position_start() for j in joints])
         self.v_indices = np.array([j.velocity_start() for j in joints])
         self.damping = np.concatenate([j.default_damping_vector() for j in joints])
@@ -70,19 +72,24 @@ class Arm:
         self._context_ad = self._plant_ad.CreateDefaultContext()
 
     @property
+    def model(self) -> ArmModel:
+        """The robot's arm model."""
+        return arm_models(self.scenario.team)[self.robot]
+
+    @property
     def n(self) -> int:
         return len(self.q_indices)
 
     @property
     def q_nominal(self) -> np.ndarray:
         """The ready posture (base at the origin for the mobile arm), paper order."""
-        ready = arm_model(self.scenario.team).ready()
+        ready = self.model.ready()
         return np.concatenate([np.zeros(3), ready]) if self.mobile else ready
 
     @property
     def effort_limits(self) -> np.ndarray:
         """The actuators' effort limits (N*m; the base's N, N, N*m as the team's), paper order."""
-        arm = np.array(arm_model(self.scenario.team).limits.effort)
+        arm = np.array(self.model.limits.effort)
         return np.concatenate([BASE_EFFORT, arm]) if self.mobile else arm
 
     @property
@@ -91,7 +98,7 @@ class Arm:
         return self.plant.GetPositionLowerLimits()[self.q_indices], self.plant.GetPositionUpperLimits()[self.q_indices]
 
     def new_plant(self) -> MultibodyPlant:
-        return _arm_plant(self.scenario, self.mobile, self.time_step)[0]
+        return _arm_plant(self.scenario, self.model, self.mobile, self.time_step)[0]
 
     def set_state(self, q: np.ndarray, v: np.ndarray):
         """Set `context` to (q, v) given in paper order; returns it."""
@@ -115,17 +122,18 @@ class Arm:
         return M, c, g, Mdot
 
 
-def make_arm(scenario: Scenario, mobile: bool = False, time_step: float = 0.0) -> Arm:
-    """One arm of `team.arm` for the analysis; the mobile base takes `scenario.team.base`."""
-    return Arm(scenario, mobile, time_step)
+def make_arm(scenario: Scenario, mobile: bool = False, time_step: float = 0.0, robot: int = 0) -> Arm:
+    """Robot `robot`'s arm for the analysis; the mobile base takes `scenario.team.base`."""
+    return Arm(scenario, mobile, time_step, robot)
 
 
 
 def paper_law(arm: Arm, params: ControllerParams | None = None) -> PdGravityLaw:
     """eq_passage:control with the scenario's gains (or `params`) for this arm."""
-    kp, kv = gains(params or arm.scenario.controller, arm.scenario.team, 1)
-    if not arm.mobile:
-        kp, kv = kp[3:], kv[3:]
+    params = params or arm.scenario.controller
+    kp, kv = arm_gains(params, arm.model)
+    if arm.mobile:
+        kp, kv = np.r_[params.kp_base, kp], np.r_[params.kv_base, kv]
     return PdGravityLaw(kp, kv, arm.q_indices, arm.v_indices)
 
 

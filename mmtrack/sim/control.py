@@ -31,33 +31,44 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, PassThrough
 
 from mmtrack.config.scenario import ControllerParams, ScenarioError, TeamSpec
+from mmtrack.model.arm_model import ArmModel
 from mmtrack.model.arms import arm_models
 from mmtrack.model.team import Team
 
 
+def arm_gains(params: ControllerParams, arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's K_p, K_v diagonals (n,): `controller.kp_arm`, `kv_arm` where given, else the model's.
+    Raises ScenarioError when an override's length is not the arm's joint count."""
+    out = []
+    for name, default in (("kp_arm", arm.kp), ("kv_arm", arm.kv)):
+        given = getattr(params, name)
+        if given is not None and len(given) != arm.n_joints:
+            raise ScenarioError(f"controller.{name}", f"{len(given)} gains for the {arm.name}'s {arm.n_joints} joints")
+        out.append(np.array(default if given is None else given, float))
+    return out[0], out[1]
+
+
 def gains(params: ControllerParams, team: TeamSpec, n_robots: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Diagonals of K_p and K_v for the team's first `n_robots` robots (default all), paper order
-    [base x, y, yaw, arm 1..n] per robot. Raises ScenarioError when the arm gains do not match `team.arm`."""
-    arms = arm_models(team)[:n_robots]
-    for arm in arms:
-        for name in ("kp_arm", "kv_arm"):
-            if len(getattr(params, name)) != arm.n_joints:
-                raise ScenarioError(f"controller.{name}", f"{len(getattr(params, name))} gains for the "
-                                    f"{arm.name}'s {arm.n_joints} joints (team.arm)")
-    kp = np.concatenate([np.concatenate([params.kp_base, params.kp_arm]) for _ in arms])
-    kv = np.concatenate([np.concatenate([params.kv_base, params.kv_arm]) for _ in arms])
+    [base x, y, yaw, arm 1..n] per robot, each arm's from `arm_gains`."""
+    arm = [arm_gains(params, a) for a in arm_models(team)[:n_robots]]
+    kp = np.concatenate([np.concatenate([params.kp_base, kp]) for kp, _ in arm])
+    kv = np.concatenate([np.concatenate([params.kv_base, kv]) for _, kv in arm])
     return kp, kv
 
 
-def scaled_params(params: ControllerParams, kp_scale: float = 1.0, kv_scale: float | None = None) -> ControllerParams:
-    """Gains scaled: K_p by kp_scale, K_v by kv_scale (default sqrt(kp_scale): same damping ratio)."""
+def scaled_params(params: ControllerParams, arm: ArmModel, kp_scale: float = 1.0,
+                  kv_scale: float | None = None) -> ControllerParams:
+    """Gains for `arm` scaled: K_p by kp_scale, K_v by kv_scale (default sqrt(kp_scale): same damping ratio);
+    the arm's gains become explicit overrides."""
     kv_scale = math.sqrt(kp_scale) if kv_scale is None else kv_scale
+    kp_arm, kv_arm = arm_gains(params, arm)
     return dataclasses.replace(
         params,
         kp_base=tuple(kp_scale * np.asarray(params.kp_base)),
-        kp_arm=tuple(kp_scale * np.asarray(params.kp_arm)),
+        kp_arm=tuple(kp_scale * kp_arm),
         kv_base=tuple(kv_scale * np.asarray(params.kv_base)),
-        kv_arm=tuple(kv_scale * np.asarray(params.kv_arm)),
+        kv_arm=tuple(kv_scale * kv_arm),
     )
 
 
