@@ -3,7 +3,8 @@
 For each robot of the scenario: a map of base positions on a grid in its grasp frame (x along its
 outward bearing, y to its left, origin at its grasp point; the object centre at x = -grasp_radius)
 from which the arm holds its grasp with the margins of `mmtrack.model.reach` ('#'), or not ('.');
-positions inside the band `footprint.reach_max` / `footprint.reach_object_distance` are upper case
+positions inside the robot's band (`mmtrack.model.arms.reach_bands`: the tighter of `footprint.reach_max` /
+`reach_object_distance` and its arm model's) are upper case
 ('H' holds, 'X' does not: a hole in the band). Then the band's boundary, point by point. The band
 passes when no 'X' and no boundary point fails.
 
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.config.scenario import Scenario, load_scenario
+from mmtrack.model.arms import reach_bands
 from mmtrack.model.formation import R_WO_yaw, grasp_points_O
 from mmtrack.model.reach import band_boundary, in_band, reach_map, reach_models
 from mmtrack.online.ik import OnlineIK, run_references
@@ -68,8 +70,8 @@ def main() -> None:
         return
     models = reach_models(s)
     model = models[0]
-    p = s.footprint
-    print(f"{s.name}: band reach_max {p.reach_max} m, reach_object_distance {p.reach_object_distance} m; "
+    reach_max, object_distance = reach_bands(s)
+    print(f"{s.name}: bands reach_max {reach_max.tolist()} m, reach_object_distance {object_distance.tolist()} m; "
           f"margins: joints "
           f"{model.joint_margin} rad, links to object {model.clearance} m, sigma_min {model.sigma_min}")
     failures = 0

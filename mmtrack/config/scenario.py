@@ -281,10 +281,12 @@ class FootprintParams:
     unicycle_optimality_tolerance: float = Field(default=1e-3, gt=0)
     # What anchors the bases to the object (mmtrack.planning.footprint): `paper` is eq_passage:opt as written,
     # the centroid within centroid_tolerance of the object (line_passage:centroid); `reach` replaces
-    # that row by the reach band measured on the Panda (mmtrack.model.reach, benchmarks/reach_band.py):
+    # that row by the reach band measured on each arm (mmtrack.model.reach, benchmarks/reach_band.py):
     # each base within reach_max of its grasp point and at least reach_object_distance from the
     # object centre (the arm does not reach over the object, the base is not under it).
     formulation: Literal["paper", "reach"] = "reach"
+    # m, for every robot; each robot's band is the tighter of this and its arm model's (`ArmModel.reach_max`,
+    # `reach_object_distance`; the defaults are the Panda's, the UR5's is 0.62, 0.60).
     reach_max: float = Field(default=0.70, gt=0)
     reach_object_distance: float = Field(default=0.55, ge=0)
     # Footprint-aware re-planning (mmtrack.planning.plan.plan_offline): at most max_replans re-plans of the

@@ -53,6 +53,11 @@ class ArmModel:
     # override them).
     kp: tuple[float, ...]
     kv: tuple[float, ...]
+    # The footprint planner's reach band for this arm (m; `footprint.reach_max`, `reach_object_distance` may
+    # tighten it): the base within reach_max of its grasp point, at least reach_object_distance from the object
+    # centre, inside the set from which the arm holds its grasp (`mmtrack.model.reach`, benchmarks/reach_band.py).
+    reach_max: float
+    reach_object_distance: float
     add_to_plant: Callable[..., object]
     prepare: Callable[[], Path]
     read_limits: Callable[[], JointLimits]

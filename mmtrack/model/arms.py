@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mmtrack.config.scenario import TeamSpec
+from mmtrack.config.scenario import Scenario, TeamSpec
 from mmtrack.model.arm_model import ArmModel
 from mmtrack.model.panda import PANDA
 from mmtrack.model.ur5 import UR5
@@ -27,6 +27,14 @@ def arm_models(team: TeamSpec) -> list[ArmModel]:
 def distinct_arms(team: TeamSpec) -> list[ArmModel]:
     """The team's arm models, each once, in order of first appearance."""
     return list({arm.name: arm for arm in arm_models(team)}.values())
+
+
+def reach_bands(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's reach band (N,) m, robot order: reach_max and reach_object_distance, the tighter of
+    `footprint`'s and its arm model's."""
+    p, arms = scenario.footprint, arm_models(scenario.team)
+    return (np.array([min(p.reach_max, arm.reach_max) for arm in arms]),
+            np.array([max(p.reach_object_distance, arm.reach_object_distance) for arm in arms]))
 
 
 def robot_size(arm: ArmModel) -> int:

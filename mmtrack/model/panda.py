@@ -97,6 +97,8 @@ PANDA = ArmModel(
     # wrist damping stays below the explicit-step stability limit at 1 ms.
     kp=(6000.0, 6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0),
     kv=(150.0, 150.0, 150.0, 150.0, 15.0, 15.0, 4.0),
+    reach_max=0.70,
+    reach_object_distance=0.55,
     add_to_plant=add_panda,
     prepare=prepare_panda,
     read_limits=joint_limits,

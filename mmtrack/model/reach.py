@@ -35,7 +35,7 @@ from pydrake.systems.framework import DiagramBuilder
 from mmtrack.config.scenario import Scenario
 from mmtrack.model import formation
 from mmtrack.model.arm_model import ArmModel
-from mmtrack.model.arms import arm_models, distinct_arms
+from mmtrack.model.arms import arm_models, distinct_arms, reach_bands
 from mmtrack.model.grasp import grasp_frames
 from mmtrack.model.team import add_mobile_base, mount_on_base
 
@@ -135,20 +135,18 @@ def reach_models(scenario: Scenario, **margins) -> list[ReachModel]:
 
 def in_band(scenario: Scenario, model: ReachModel, i: int, b_W: np.ndarray) -> bool:
     """Whether b_W (2,) lies in the footprint planner's reach band of robot i (object at the origin)."""
-    p = scenario.footprint
-    return bool(np.linalg.norm(b_W - model.grasp_point(i)) <= p.reach_max
-                and np.linalg.norm(b_W) >= p.reach_object_distance)
+    reach_max, object_distance = (band[i] for band in reach_bands(scenario))
+    return bool(np.linalg.norm(b_W - model.grasp_point(i)) <= reach_max and np.linalg.norm(b_W) >= object_distance)
 
 
 def band_boundary(scenario: Scenario, model: ReachModel, i: int, n: int = 48) -> np.ndarray:
     """Points (m, 2) on the boundary of robot i's reach band: the arc ||b - g_i|| = reach_max outside
     the keep-out disc and the arc ||b|| = reach_object_distance inside reach, n points on each circle."""
-    p = scenario.footprint
+    reach_max, object_distance = (band[i] for band in reach_bands(scenario))
     a = 2 * np.pi * np.arange(n) / n
     ring = np.stack([np.cos(a), np.sin(a)], 1)
-    pts = np.vstack([model.grasp_point(i) + p.reach_max * ring, p.reach_object_distance * ring])
-    keep = [np.linalg.norm(b - model.grasp_point(i)) <= p.reach_max + 1e-9
-            and np.linalg.norm(b) >= p.reach_object_distance - 1e-9
+    pts = np.vstack([model.grasp_point(i) + reach_max * ring, object_distance * ring])
+    keep = [np.linalg.norm(b - model.grasp_point(i)) <= reach_max + 1e-9 and np.linalg.norm(b) >= object_distance - 1e-9
             for b in pts]
     return pts[np.array(keep)]
 

@@ -82,6 +82,10 @@ UR5 = ArmModel(
     # wrist 3 as its 7): stable with the implicit PD at 1 ms and the object's sag small (tests/test_ur5.py).
     kp=(6000.0, 6000.0, 6000.0, 1500.0, 1500.0, 200.0),
     kv=(150.0, 150.0, 150.0, 15.0, 15.0, 4.0),
+    # The Panda's band fails at its corners (the base beside the object, reaching back across it): 40 of 234
+    # boundary points of quick.yaml's three robots; this one holds on all of them.
+    reach_max=0.62,
+    reach_object_distance=0.60,
     add_to_plant=add_ur5,
     prepare=lambda: urdf_arm.prepare(SOURCE),
     read_limits=joint_limits,

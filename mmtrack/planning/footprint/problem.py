@@ -12,6 +12,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from mmtrack.config.scenario import FootprintParams, Scenario
 from mmtrack.core.shapes import SuperEllipse
+from mmtrack.model.arms import reach_bands
 from mmtrack.model.formation import (
     R_WO_yaw,
     anchor_offsets_O,
@@ -51,6 +52,8 @@ class Problem:
     g: np.ndarray  # (K+1, N, 2) grasp points in the world, the object at p_WO(t_k) with its start yaw
     c: np.ndarray  # (K+1, 2) the centroid target of (12b), (12g): p_WO,xy(t_k) plus the formation's offset
     anchors: np.ndarray  # (K+1, N, 2) what each base faces: p_WO,xy(t_k) in a ring (`formation.anchor_offsets_O`)
+    reach_max: np.ndarray  # (N,) m, each robot's reach band (`mmtrack.model.arms.reach_bands`)
+    reach_object_distance: np.ndarray  # (N,) m
 
     @property
     def K(self) -> int:
@@ -87,6 +90,7 @@ def build_problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int) -
         p[:, None, :2] + grasp_points_O(scenario)[:, :2] @ R.T,
         p[:, :2] + centroid_offset_W(scenario),
         p[:, None, :2] + anchor_offsets_O(scenario) @ R.T,
+        *reach_bands(scenario),
     )
 
 

@@ -105,8 +105,8 @@ def step_rows(pr: Problem, k: int, ses: list[SuperEllipse]):
     lb = [np.zeros(N * len(ses)), np.full(P, prm.min_base_distance**2), [-prm.height_tolerance], [-np.inf] * z_rows]
     ub = [np.full(N * len(ses), np.inf), np.full(P, np.inf), [prm.height_tolerance], [1.0] * z_rows]
     if reach:
-        lb += [np.zeros(N), np.full(N, prm.reach_object_distance)]
-        ub += [np.full(N, prm.reach_max), np.full(N, np.inf)]
+        lb += [np.zeros(N), pr.reach_object_distance]
+        ub += [pr.reach_max, np.full(N, np.inf)]
     return fun, np.concatenate(lb), np.concatenate(ub)
 
 

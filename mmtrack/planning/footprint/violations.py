@@ -40,9 +40,9 @@ def violations(pr: Problem, b: np.ndarray, th: np.ndarray | None) -> dict[str, n
         "workspace": np.maximum(np.maximum(pr.lo - b, b - pr.hi), 0.0),
     }
     if prm.formulation == "reach":
-        out["reach"] = np.maximum(np.linalg.norm(b - pr.g, axis=-1) - prm.reach_max, 0.0)
+        out["reach"] = np.maximum(np.linalg.norm(b - pr.g, axis=-1) - pr.reach_max, 0.0)
         out["reach object"] = np.maximum(
-            prm.reach_object_distance - np.linalg.norm(b - pr.p[:, None, :2], axis=-1), 0.0)
+            pr.reach_object_distance - np.linalg.norm(b - pr.p[:, None, :2], axis=-1), 0.0)
     out["final centroid"] = np.atleast_1d(cen[-1])
     if th is not None:
         out["unicycle"] = np.abs(unicycle_residual(b, th))
