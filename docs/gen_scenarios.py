@@ -472,7 +472,8 @@ def render() -> str:
         "The shipped scenarios (`mmtrack examples --out DIR` copies them; every command also takes them by name): "
         "`data/paper.yaml`, the paper's world, commented field by field; `data/quick.yaml`, one passage in 20 s; "
         "`data/cylinder.yaml`, a round pillar; `data/wall_gap.yaml`, four robots through a 1.7 m gap between two "
-        "long walls; `data/beam.yaml`, six robots in two rows carry a 1.8 m beam through a 1.9 m gap. "
+        "long walls; `data/beam.yaml`, six robots in two rows carry a 1.8 m beam through a 1.9 m gap; "
+        "`data/mixed.yaml`, the paper's world with two Pandas and a UR5 (`team.robots`). "
         "`mmtrack check FILE` validates a file. Columns below: the key's "
         "dotted path (`[i]`: any entry of a list), its YAML type, unit, default (`required`: no default), the "
         "bound its value must meet, the paper's symbol, and what it does.",
