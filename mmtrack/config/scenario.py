@@ -1,7 +1,7 @@
 """Scenario files: YAML loaded into typed, validated, frozen dataclasses.
 
 A scenario describes the world (workspace, obstacles), the object, the team of mobile
-Pandas, the STL task and every stage's parameters. `data/paper.yaml` is the paper's world
+manipulators (Pandas by default), the STL task and every stage's parameters. `data/paper.yaml` is the paper's world
 and documents the format field by field. All lengths are metres, masses kg, times s,
 angles in degrees where the field name ends in `_deg`.
 

@@ -121,7 +121,7 @@ def grasp_stretch(team: Team, q: np.ndarray) -> np.ndarray:
 def joint_groups(arm: ArmModel) -> dict[str, tuple[int, ...]]:
     """Joint groups of the actuation report, as offsets into a robot's paper-order coordinates: the base's
     x, y and its yaw, then the arm's joints in runs of equal effort limit, `arm_joints_{first}_{last}` (the
-    Panda's: joints 1-4 at 87 N*m, 5-7 at 12 N*m)."""
+    Panda's: joints 1-4 at 87 N*m, 5-7 at 12 N*m; the UR5's: 1-3 at 150 N*m, 4-6 at 28 N*m)."""
     groups, effort, first = {"base_xy": (0, 1), "base_yaw": (2,)}, arm.limits.effort, 0
     for j in range(1, arm.n_joints + 1):
         if j == arm.n_joints or effort[j] != effort[first]:

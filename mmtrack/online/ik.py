@@ -5,7 +5,7 @@ kinematics (13e)) is `mmtrack.online.ik_problem`; `OnlineIK.solve` solves it onc
 
 q0 (the well-conditioned reference posture): the bases at the footprint reference (b_ref,
 yaw_ref) and each arm at its joint angles of the initial grasp (`team.initial_configuration`,
-the Panda's ready posture adjusted to reach the grasp). rpy0 = (0, 0, object start yaw).
+each arm's ready posture adjusted to reach the grasp). rpy0 = (0, 0, object start yaw).
 
 Solved by SNOPT for a fixed number of major iterations (the paper's Remark), warm-started from
 the previous target. SNOPT works on x - x_origin, x_origin = (q0, x_od, rpy0), so its relative

@@ -8,7 +8,7 @@
   reach band (not in the paper; formulation `reach`, the default, replaces (12b))
                                ||b_i[k] - g_i[k]|| <= reach_max and ||b_i[k] - p_WO,xy(t_k)|| >= reach_object_distance,
                                g_i[k] robot i's grasp point (the object at p_WO(t_k) with its start yaw):
-                               the Panda on base i holds its grasp from there (measured: `mmtrack.model.reach`).
+                               the arm on base i holds its grasp from there (measured: `mmtrack.model.reach`).
                                With the centroid row the two cannot both hold where a passage lines the
                                bases up in a file (the middle one under the object), so the reach band
                                anchors the bases to the object instead; the team's centroid then strays
