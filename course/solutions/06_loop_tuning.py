@@ -12,7 +12,7 @@ def loop_tuning(object_mass_kg):
     # hangs on joints 1-4 (the wrist's 12 N*m limit leaves it at quick.yaml's gains)
     scenario = scenario_from_dict(variant_data(object_mass_kg))  # quick.yaml with your box
     team = sag_team(scenario)
-    kp, kv = (tuple(g) for g in arm_gains(scenario.controller, arm_models(scenario.team)[0]))
+    kp, kv = (tuple(g.tolist()) for g in arm_gains(scenario.controller, arm_models(scenario.team)[0]))
 
     def stiffer(s):  # joints 1-4 s times stiffer, K_v by sqrt(s): the same damping ratio
         return {"kp_arm": tuple(k * s for k in kp[:4]) + tuple(kp[4:]),
