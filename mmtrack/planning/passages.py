@@ -34,9 +34,12 @@ bisected between the last success and the failure to `tolerance`. The bound is t
 stations (the object crosses all of them), the middle first; a later station is first reached by
 carrying the binding configuration there at the bound so far, and only where that fails searched
 from the starts above the bound. The result depends on the starts (measured: to about 0.1 m for four
-robots), and it is not bit-for-bit reproducible across processes: an infeasible solve from the same
-start at the same width ends at a different point in another process (measured: three robots in the
-slot give 0.906 m with PYTHONHASHSEED=0 and 0.918 m with 1, 2 and 3; within a process it repeats).
+robots), and it is not bit-for-bit reproducible: SNOPT, from the same start at the same width, near the
+edge of feasibility, does not always end at the same point, in one process or in another (measured: one
+such solve of three robots in the slot, repeated 20 times in a process with the machine loaded, ended
+at three different points, one of them feasible; not from threads (OMP_NUM_THREADS=1,
+OPENBLAS_NUM_THREADS=1), nor address randomisation (`setarch -R`), and the distance constraint's
+values and gradients repeat bit for bit; so the bound of three robots in the slot is 0.906-0.924 m).
 The planner's error (`width_needed`) is limited by solves, not time, so it does not depend on the load.
 """
 from __future__ import annotations
