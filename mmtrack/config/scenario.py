@@ -309,6 +309,12 @@ class IKParams:
     # m beyond the band within which the previous bases are held (mmtrack.online.ik_problem.IKProblem.bounds).
     # 0: the paper's band alone, which the reach-band footprint plan lets the IK keep (benchmarks/ik_timing.py).
     base_hold: float = Field(default=0.0, ge=0)
+    # m beyond the band within which a base that the previous update left outside *that update's* band is
+    # held (a refused update: the team fell behind its plan). Without it the band runs on ahead of the held
+    # bases, each warm start is clipped into it off the grasp, and every later update is refused: three
+    # robots in a 1.19 m slot froze at t = 13.4 s (benchmarks/narrowest_passage.py). A run whose updates are
+    # all accepted never engages it.
+    recovery_hold: float = Field(default=0.3, ge=0)
     collision_alpha: float = Field(default=200.0, gt=0)
     collision_d_safe: float = Field(default=0.05, gt=0)
     collision_weight: float = Field(default=1.0, ge=0)

@@ -180,15 +180,17 @@ class OnlineIK:
         collision: bool = True,
         route: Route | None = None,
         yaw_o_ref: float | None = None,
+        b_ref_prev: np.ndarray | None = None,
     ) -> IKRecord:
-        """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start q_prev.
+        """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start q_prev;
+        `b_ref_prev` (N, 2) m the previous update's b_ref, which `ik.recovery_hold` needs (None: no such hold).
 
         `collision=False` drops both collision terms (no distance queries); `route` applies to this
         solve only (default `self.route`). A failed solve returns q_prev with `success=False` and the reason.
         """
         t0 = time.perf_counter()
         q_prev = np.asarray(q_prev, float)
-        s = self._solve_data(x_od, b_ref, yaw_ref, q_prev, collision, route, yaw_o_ref)
+        s = self._solve_data(x_od, b_ref, yaw_ref, q_prev, collision, route, yaw_o_ref, b_ref_prev)
         p_prev, rpy_prev = self.object_pose_of(q_prev)
         x_prev = self.layout.join(q_prev, p_prev, rpy_prev)
         budget = self.params.max_iterations if max_iterations is None else max_iterations
@@ -201,7 +203,8 @@ class OnlineIK:
         return record
 
     def _solve_data(self, x_od: np.ndarray, b_ref: np.ndarray, yaw_ref: np.ndarray, q_prev: np.ndarray,
-                    collision: bool, route: Route | None, yaw_o_ref: float | None) -> SolveData:
+                    collision: bool, route: Route | None, yaw_o_ref: float | None,
+                    b_ref_prev: np.ndarray | None = None) -> SolveData:
         """This solve's targets, origin x_origin = (q0, x_od, rpy0), bounds and active terms."""
         p, L = self.params, self.layout
         b_ref = np.asarray(b_ref, float).reshape(L.n, 2)
@@ -213,7 +216,8 @@ class OnlineIK:
         yaw_ref = yaw_prev + wrap(np.asarray(yaw_ref, float).reshape(L.n) - yaw_prev)
         x_od = np.asarray(x_od, float).copy()
         rpy0 = [0.0, 0.0, math.radians(self.scenario.object.yaw_deg) if yaw_o_ref is None else yaw_o_ref]
-        lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy])
+        b_ref_prev = None if b_ref_prev is None else np.asarray(b_ref_prev, float).reshape(L.n, 2)
+        lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy], b_ref_prev)
         lateral = None if diff is None else diff.bounds(lower, upper, yaw_ref, q_prev)
         return SolveData(
             x_od=x_od,
@@ -377,7 +381,8 @@ def run_references(ik: OnlineIK, refs: PlanSamples, q_start: np.ndarray | None =
     q = ik.q_initial.copy() if q_start is None else q_start
     records = []
     for k in range(len(refs.t)):
-        rec = ik.solve(refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], q, **solve_kw)
+        rec = ik.solve(refs.t[k], refs.p_WO[k], refs.b[k], refs.yaw[k], q, b_ref_prev=refs.b[max(k - 1, 0)],
+                       **solve_kw)
         records.append(rec)
         q = rec.q_des
     return records

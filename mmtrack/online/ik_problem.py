@@ -66,6 +66,7 @@ from mmtrack.online.collision import (
 # m, spacing of the three points per hand that fix the grasp (13b, 13c): long enough that an orientation
 # error shows as a distance of the same order as a position error.
 GRASP_LEVER = 0.2
+_BAND_TOLERANCE = 1e-6  # m: an accepted solve meets its bounds to this (`ik._refusal`)
 Route = Literal["analytic", "autodiff"]
 
 
@@ -314,11 +315,14 @@ class IKProblem:
         differential = DifferentialBases(L, p) if scenario.team.base.drive == "differential" else None
         return cls(ik_team, L, grasp, routes, limits, posture, p, differential)
 
-    def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One solve's bounds on x (nx,) for the footprint reference b_ref and the previous bases b_prev (N, 2) m.
+    def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray,
+               b_ref_prev: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One solve's bounds on x (nx,) for the footprint reference b_ref and the previous bases b_prev (N, 2) m
+        (`b_ref_prev`, the previous update's reference, None: not known).
 
         (13d) line_passage:blim, b_ref - nu <= b <= b_ref + nu (the paper's soft use of the footprint
-        plan), widened to hold the previous target's bases up to `base_hold` beyond it, and clipped to
+        plan), widened to hold the previous target's bases up to `base_hold` beyond it (`recovery_hold` for
+        a base outside the previous update's band: the update before was refused), and clipped to
         what one update can reach: a team behind its plan, or kept off it where the plan asks what the
         arms cannot do, is led back over several updates. Without the previous bases in the band the
         warm start breaks the grasp, the fixed budget ends off the grasp, and the next updates are
@@ -327,6 +331,9 @@ class IKProblem:
         p, L = self.params, self.layout
         lower, upper = self.limits.lower.copy(), self.limits.upper.copy()
         reach, hold = p.max_joint_step, math.inf if self.differential is not None else p.base_hold
+        if b_ref_prev is not None and p.recovery_hold > hold:
+            behind = np.abs(b_prev - b_ref_prev) > p.base_tolerance + _BAND_TOLERANCE
+            hold = np.where(behind.any(axis=-1, keepdims=True), p.recovery_hold, hold)
         lo, hi = b_ref - p.base_tolerance, b_ref + p.base_tolerance
         lower[L.base_xy] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - hold)), b_prev - reach, b_prev + reach)
         upper[L.base_xy] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + hold)), b_prev - reach, b_prev + reach)

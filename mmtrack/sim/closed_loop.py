@@ -126,7 +126,8 @@ def solve_step(solver: OnlineIK, plan: PlanSamples, k: int, q_prev: np.ndarray) 
         if not all(np.isfinite(v).all() for v in (x_od, b_ref, yaw_ref, q_prev)):
             # Drake aborts the process on a NaN bound or position: refuse before it sees one.
             raise ValueError("the plan or the warm start is not finite")
-        rec = solver.solve(t_k, x_od, b_ref, yaw_ref, q_prev)
+        b_ref_prev = plan.at((k - 1) / solver.scenario.ik.rate_hz)[1]
+        rec = solver.solve(t_k, x_od, b_ref, yaw_ref, q_prev, b_ref_prev=b_ref_prev)
     except Exception as e:  # noqa: BLE001 - any failure of one update is survived the same way
         reason = f"{type(e).__name__}: {e}"
         q_held = np.array(q_prev, float)
