@@ -61,7 +61,7 @@ UNITS = {
     "footprint.centroid_tolerance": "m", "footprint.max_base_speed": "m/s", "footprint.height_tolerance": "m",
     "footprint.obstacle_margin": "m", "footprint.min_base_distance": "m", "footprint.max_yaw_rate_deg": "deg/s",
     "footprint.reach_max": "m", "footprint.reach_object_distance": "m", "footprint.replan_clearance_step": "m",
-    "ik.base_tolerance": "m", "ik.base_hold": "m", "ik.collision_alpha": "1/m²", "ik.collision_d_safe": "m",
+    "ik.base_tolerance": "m", "ik.base_hold": "m", "ik.recovery_hold": "m", "ik.collision_alpha": "1/m²", "ik.collision_d_safe": "m",
     "ik.activation_distance": "m", "ik.self_alpha": "1/m²", "ik.self_d_safe": "m", "ik.grasp_tolerance": "m",
     "ik.object_error_tolerance": "m", "ik.max_joint_step": "rad or m", "ik.lateral_band": "m per update",
     "controller.kp_base": "N/m (x, y), N·m/rad (yaw)", "controller.kv_base": "N·s/m (x, y), N·m·s/rad (yaw)",

@@ -11,6 +11,7 @@ from pydrake.math import RollPitchYaw
 from mmtrack.config.scenario import scenario_from_dict
 from mmtrack.online.collision import PairCache, Potential
 from mmtrack.online.ik import OnlineIK, run_references, straight_references
+from mmtrack.planning.plan import plan_offline
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 GRASP_TOLERANCE = 2e-3  # m: the IKParams default, the acceptance threshold of every solve
@@ -195,6 +196,27 @@ def test_bases_off_their_band_are_held_not_forced(quick, passage_run):
         q = rec.q_des
     assert 0.0 < gaps[0] <= hold  # held outside the band, within the hold
     assert all(np.diff(gaps) <= 1e-9) and gaps[-1] < gaps[0]  # and moving towards the plan
+
+
+@pytest.mark.slow
+def test_a_team_left_behind_in_a_slot_catches_up(monkeypatch):
+    """Three robots in a 1.19 m slot (1.15 x their traversal bound, benchmarks/narrowest_passage.py): from
+    t = 13.4 s the fixed budget leaves the object short and the update is refused. Without `ik.recovery_hold`
+    the band runs on ahead of the held bases and every later update is refused (the team freezes, the
+    object ends metres behind); with it the team catches up and the last target is on the plan."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from narrowest_passage import passage_world
+
+    data = passage_world(3, "square", 1.19, "default")
+    refs = plan_offline(scenario_from_dict(data)).samples(0.1)
+    runs = {}
+    for hold in (0.0, 0.3):
+        s = scenario_from_dict({**data, "ik": {**data.get("ik", {}), "recovery_hold": hold}})
+        runs[hold] = run_references(OnlineIK(s), refs)
+    frozen, caught_up = runs[0.0], runs[0.3]
+    assert frozen[-1].object_error > 1.0 and sum(not r.success for r in frozen) > 100
+    assert caught_up[-1].success and caught_up[-1].object_error < 0.01
+    assert sum(not r.success for r in caught_up) < 0.2 * len(caught_up)
 
 
 def test_unreachable_target_is_flagged_and_never_jumps(ik, quick):
