@@ -36,7 +36,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from mmtrack.config.scenario import PerturbationsParams, TeamSpec
 from mmtrack.core.disturbances import Disturbance, make_disturbance
-from mmtrack.model.arms import robot_sizes
+from mmtrack.model.arms import BASE_JOINTS, robot_sizes
 from mmtrack.model.team import Team
 
 # Random streams of one `perturbations.seed`, one per kind.
@@ -51,7 +51,8 @@ def _stream_seed(seed: int, stream: int) -> int:
 def input_disturbance(params: PerturbationsParams, team: TeamSpec) -> Disturbance | None:
     """The section's w(t) on the robots' coordinates (robot-major paper order), None when it is off."""
     d = params.input_disturbance
-    bounds = np.concatenate([[d.base_xy, d.base_xy, d.base_yaw] + [d.joints] * (n_q - 3) for n_q in robot_sizes(team)])
+    bounds = np.concatenate([[d.base_xy, d.base_xy, d.base_yaw] + [d.joints] * (n_q - len(BASE_JOINTS))
+                             for n_q in robot_sizes(team)])
     if d.kind == "none" or not bounds.any():
         return None
     return make_disturbance(d.kind, len(bounds), bounds, frequency_hz=d.frequency_hz,
@@ -134,7 +135,7 @@ class Perturbations:
         if self.disturbance is not None:
             w = np.abs(np.array([self.disturbance(tn) for tn in t]).reshape(len(t), -1))
             starts = np.array([rows.start for rows in self.team.slices])
-            joints = np.concatenate([np.arange(rows.start + 3, rows.stop) for rows in self.team.slices])
+            joints = np.concatenate([np.arange(rows.start + len(BASE_JOINTS), rows.stop) for rows in self.team.slices])
             injected["input_disturbance"] = {
                 "plant_steps": len(t), "max_abs_base_xy_N": float(w[:, np.r_[starts, starts + 1]].max(initial=0.0)),
                 "max_abs_base_yaw_Nm": float(w[:, starts + 2].max(initial=0.0)),
