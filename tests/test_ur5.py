@@ -21,6 +21,7 @@ from mmtrack.model import urdf_arm
 from mmtrack.model.arms import arm_models
 from mmtrack.model.reach import band_boundary, reach_models
 from mmtrack.model.ur5 import SOURCE, TOOL_LENGTH, UR5
+from mmtrack.sim.arm import make_arm, paper_law
 from mmtrack.sim.control import gains
 
 # Universal Robots' published DH parameters of the UR5 (standard DH): a_i, d_i, alpha_i.
@@ -140,6 +141,7 @@ def _downstream(root, joint: str, link: str) -> bool:
 
 def test_collision_spheres_cover_every_links_mesh():
     folder = urdf_arm.prepare(SOURCE)
+    assert folder.name == urdf_arm.cache_key(SOURCE) and folder.name.startswith("ur5-erd")  # its own cache
     _, _, root = _chain(UR5.ready())
     boxes = urdf_arm.link_boxes(SOURCE)
     chain = ["base_link", "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
@@ -201,6 +203,16 @@ def test_team_robots_pick_each_arm_and_bad_input_names_the_field(tmp_path, capsy
     path.write_text(json.dumps(data))
     assert main(["check", str(path)]) == 2
     assert capsys.readouterr().err.strip() == "mmtrack: error: controller.kp_arm: 7 gains for the ur5's 6 joints"
+
+
+def test_control_analysis_takes_the_robots_arm():
+    s = _mixed()
+    arm = make_arm(s, robot=2)
+    assert arm.model is UR5 and arm.n == 6
+    law = paper_law(arm)
+    np.testing.assert_array_equal(law.kp, UR5.kp)
+    panda = make_arm(s, mobile=True, robot=0)
+    assert panda.n == 10 and tuple(panda.effort_limits[3:]) == arm_models(s.team)[0].limits.effort
 
 
 def test_ur5_gains_hold_the_object_still_with_a_small_sag():
