@@ -17,17 +17,24 @@ from pathlib import Path
 import numpy as np
 
 from mmtrack.config.scenario import load_scenario
+from mmtrack.evaluation import judge
 from mmtrack.planning.plan import plan_offline
 from mmtrack.sim.closed_loop import simulate_closed_loop
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 
 
-def measure(scenario, until: float | None, workers: int) -> dict:
+def measure(scenario, until: float | None, workers: int, verdict: bool = False) -> dict:
+    """One planned and simulated run's speed figures; `verdict`: also judged (`success`, `failure_reasons`
+    as in summary.json; the judge's time is not in `wall_s`)."""
     plan = plan_offline(scenario)
     result = simulate_closed_loop(scenario, plan.samples(), until=until, workers=workers)
     ms = 1000 * np.array([s.record.wall_time for s in result.ik_steps if s.k > 0])
-    return {
+    judged = {}
+    if verdict:
+        ok, why = judge.is_success(judge.judge(scenario, plan.samples(), result).execution)
+        judged = {"success": ok, "failure_reasons": why}
+    return judged | {
         "sim_s": result.sim_time_s,
         "wall_s": result.wall_time_s,
         "rtf": result.sim_time_s / result.wall_time_s,
