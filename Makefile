@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(if $(LOCK),--constraint $(LOCK)) -e '.[test]'
-	$(VENV)/bin/python -m mmtrack.model.panda --prepare
+	$(VENV)/bin/python -m mmtrack.model.arms --prepare
 	touch $(STAMP)
 
 venv: $(STAMP)

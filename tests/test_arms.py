@@ -1,6 +1,7 @@
 """The robot model interface (mmtrack.model.arms): the registry, `team.arm`, and each model against the plant
 built from it (sizes, limits, ready posture, grasp orientation, collision groups)."""
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from mmtrack.config.notebook import scenario_path
 from mmtrack.config.scenario import ARM_NAMES, ScenarioError, load_scenario, scenario_from_dict
 from mmtrack.model.arm_model import ArmModel
 from mmtrack.model.arms import ARMS, arm_models, robot_sizes, robot_slices
+from mmtrack.model.arms import main as arms_main
 from mmtrack.model.initial import initial_configuration
 from mmtrack.model.team import add_team
 from mmtrack.sim.control import gains
@@ -33,6 +35,14 @@ def test_registry_matches_the_scenario_names():
     assert tuple(sorted(ARMS)) == tuple(sorted(ARM_NAMES))
     assert all(name == arm.name for name, arm in ARMS.items())
     assert load_scenario(scenario_path("quick")).team.arm == "panda"
+
+
+def test_prepare_command_covers_every_arm(capsys):
+    """`python -m mmtrack.model.arms --prepare` (make venv): each arm's cache folder, with its manifest."""
+    assert arms_main(["--prepare"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(ARMS)
+    assert all((Path(line.split(": ", 1)[1]) / "manifest.json").is_file() for line in lines)
 
 
 def test_unknown_arm_is_one_line_naming_the_field(tmp_path, capsys):

@@ -70,7 +70,7 @@ def test_layout(course):
     # exactly the lock's versions, never pyproject's ranges (tests/test_autograder_bundle.py installs it)
     assert '"${pip[@]}" --requirement "$lock"' in setup and "--no-deps" in setup
     assert (bundle / "requirements" / "py3.11.txt").read_text() == (ROOT / "requirements" / "py3.11.txt").read_text()
-    assert "mmtrack.model.panda --prepare" in (bundle / "setup.sh").read_text()
+    assert "mmtrack.model.arms --prepare" in (bundle / "setup.sh").read_text()
     assert '--hidden "$root/source/hidden"' in (bundle / "run_autograder").read_text()
 
 

@@ -4,8 +4,12 @@ robot's coordinates.
 A robot's generalised coordinates in the paper's order are q_i = [b_x, b_y, yaw, θ_1..θ_n]: its base's
 `BASE_JOINTS` then its arm's joints, n_q = 3 + n (`robot_sizes`). The team's vectors stack them robot by
 robot (`robot_slices`).
+
+`python -m mmtrack.model.arms --prepare` converts every arm's meshes into the offline cache (once; `make venv`).
 """
 from __future__ import annotations
+
+import argparse
 
 import numpy as np
 
@@ -51,3 +55,17 @@ def robot_slices(team: TeamSpec) -> list[slice]:
     """Robot i's coordinates in the team's stacked vectors (robot-major paper order), from each robot's n_q."""
     ends = np.cumsum(robot_sizes(team))
     return [slice(int(e - n), int(e)) for e, n in zip(ends, robot_sizes(team))]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Prepare the offline mesh cache of every arm model.")
+    parser.add_argument("--prepare", action="store_true", help="convert every arm's meshes into the cache (once)")
+    args = parser.parse_args(argv)
+    if args.prepare:
+        for arm in ARMS.values():
+            print(f"{arm.name} assets: {arm.prepare()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -10,7 +10,6 @@ which Drake supports only for pairs with a sphere), or none.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -104,15 +103,3 @@ PANDA = ArmModel(
     read_limits=joint_limits,
 )
 
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Prepare the offline Panda model cache.")
-    parser.add_argument("--prepare", action="store_true", help="convert the meshes into the cache (once)")
-    args = parser.parse_args(argv)
-    if args.prepare:
-        print(f"Panda assets: {prepare_panda()}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -28,4 +28,4 @@ pip=("$root/venv/bin/python" -m pip install --no-deps --no-input)
 "${pip[@]}" --requirement "$lock"
 "${pip[@]}" "${wheels[0]}"
 "$root/venv/bin/python" -m pip check
-"$root/venv/bin/python" -m mmtrack.model.panda --prepare
+"$root/venv/bin/python" -m mmtrack.model.arms --prepare
