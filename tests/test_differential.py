@@ -11,7 +11,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from mmtrack.config.scenario import ScenarioError, scenario_with
-from mmtrack.core.unicycle import lateral_unit
+from mmtrack.core.unicycle import lateral_unit, pursuit_turn
 from mmtrack.evaluation import judge
 from mmtrack.model.initial import initial_configuration
 from mmtrack.online.ik import OnlineIK, run_references, straight_references
@@ -72,6 +72,17 @@ def test_the_tyres_push_on_the_bases_x_y_only(differential):
     np.testing.assert_allclose(tau, expected)
 
 
+def test_the_pursuit_turns_a_unicycle_towards_its_target_within_its_bound():
+    """Moving along +x, 10 cm left of its target: it turns right (towards it) by atan(0.1 / lookahead); far off,
+    the turn stops at its bound; on its line of motion it does not turn."""
+    psi, lookahead, bound = np.zeros(2), 0.3, math.radians(45)
+    b, b_des = np.zeros((2, 2)), np.array([[0.0, -0.1], [0.0, 0.1]])
+    turn = math.atan(0.1 / lookahead)
+    np.testing.assert_allclose(pursuit_turn(b, b_des, psi, lookahead, bound), [-turn, turn])
+    np.testing.assert_allclose(pursuit_turn(b, 10 * b_des, psi, lookahead, bound), [-bound, bound])
+    np.testing.assert_allclose(pursuit_turn(b, np.tile([0.5, 0.0], (2, 1)), psi, lookahead, bound), 0.0, atol=1e-12)
+
+
 def test_the_drive_pushes_along_the_heading_within_its_limit():
     yaw = np.array([0.0, math.pi / 2])
     F = drive_forces(np.zeros((2, 2)), np.zeros((2, 2)), yaw, np.array([[1.0, 1.0], [1.0, 1.0]]),
@@ -123,6 +134,7 @@ def test_the_ik_keeps_differential_bases_on_their_headings(differential):
     mid = 0.5 * (yaw[1:] + yaw[:-1])
     side = np.sum(lateral_unit(mid) * np.diff(b, axis=0), axis=-1)
     assert np.abs(side).max() <= differential.ik.lateral_band + 1e-3 * differential.ik.lateral_band
+    assert np.abs(np.diff(b, axis=0)).max() <= ik.problem.differential.base_reach + 1e-9  # no jump
     off = (yaw + math.pi / 2) % math.pi - math.pi / 2  # from the heading's line, either way along it
     assert np.abs(off).max() <= math.radians(differential.ik.yaw_band_deg) + 1e-6
     assert np.linalg.norm(b[-1] - b[0], axis=1).min() > 0.3  # and the bases did drive

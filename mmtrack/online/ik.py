@@ -26,6 +26,7 @@ from pydrake.math import RollPitchYaw
 from pydrake.solvers import SnoptSolver, SolverOptions
 
 from mmtrack.config.scenario import Scenario
+from mmtrack.core.unicycle import pursuit_turn
 from mmtrack.model import formation
 from mmtrack.model.initial import initial_configuration
 from mmtrack.online.collision import base_sphere_radius
@@ -135,6 +136,7 @@ class OnlineIK:
         self.routes = self.problem.routes
         self.route: Route = route or self.params.distance_route  # the route of a solve not told otherwise
         self.q_initial = self.layout.q_default[self.layout.q_robots]  # the initial grasp (sum of n_q,)
+        self._steer = (self.params.steer_lookahead, math.radians(self.params.steer_max_deg))  # differential bases
         # numba compiles (or loads) its kernels here, not inside the first solve
         self.kinematics(self.x_of(self.q_initial), np.zeros(3))
 
@@ -210,7 +212,10 @@ class OnlineIK:
         # base's heading either way along it: it drives backwards too).
         diff = self.problem.differential
         wrap = _wrap if diff is None else _wrap_half
-        yaw_ref = yaw_prev + wrap(np.asarray(yaw_ref, float).reshape(L.n) - yaw_prev)
+        yaw_ref = np.asarray(yaw_ref, float).reshape(L.n)
+        if diff is not None:  # steered back onto b_ref along the plan's direction of motion yaw_ref
+            yaw_ref = yaw_ref + pursuit_turn(q_prev[L.base_xy], b_ref, yaw_ref, *self._steer)
+        yaw_ref = yaw_prev + wrap(yaw_ref - yaw_prev)
         x_od = np.asarray(x_od, float).copy()
         rpy0 = [0.0, 0.0, math.radians(self.scenario.object.yaw_deg) if yaw_o_ref is None else yaw_o_ref]
         lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy])
@@ -232,9 +237,16 @@ class OnlineIK:
         L = self.layout
         x_init = x_prev.copy()
         step = s.x_od[:2] - p_prev[:2]
+        diff = self.problem.differential
+        if diff is not None:  # no longer than the bases' reach, so that the bounds do not clip the grasp apart
+            step = step * min(1.0, diff.base_reach / max(np.abs(step).max(), 1e-12))
         x_init[L.base_xy] += step
         x_init[L.p_WO][:2] += step
-        return np.clip(x_init, s.lower, s.upper)
+        x_init = np.clip(x_init, s.lower, s.upper)
+        if diff is not None:  # a yaw the bounds turn: its arm's joint 1 turns back (the arm stands on the yaw axis)
+            x_init[L.joint1] = np.clip(x_init[L.joint1] - (x_init[L.yaw] - x_prev[L.yaw]), s.lower[L.joint1],
+                                       s.upper[L.joint1])
+        return x_init
 
     def _run_snopt(self, s: SolveData, x_init: np.ndarray, budget: int) -> tuple[int, np.ndarray]:
         """SNOPT from x_init for `budget` major iterations: its INFO and its last iterate x (nx,)."""
@@ -244,16 +256,17 @@ class OnlineIK:
 
     def _restore_grasp(self, s: SolveData, x: np.ndarray) -> np.ndarray:
         """Up to `GRASP_PROJECTION_STEPS` minimum-norm Gauss-Newton steps onto the grasp constraints
-        (13b, 13c) from the budget's last iterate: the budget may stop before feasibility."""
+        (13b, 13c) and differential bases' lateral bands from the budget's last iterate: the budget may stop
+        before feasibility."""
         for _ in range(GRASP_PROJECTION_STEPS):
             if not np.all(np.isfinite(x)):
                 break
             e = self.problem.evaluate(s, x, collision=False)
-            if np.abs(e["res"]).max() < 1e-6:
-                break
             J, res = e["J_res"], e["res"]
             if s.lateral is not None:
                 J, res = self.problem.differential.with_lateral_rows(s, x, J, res)
+            if np.abs(res).max() < 1e-6:
+                break
             x = np.clip(x - J.T @ np.linalg.solve(J @ J.T + 1e-9 * np.eye(len(J)), res), s.lower, s.upper)
         return x
 

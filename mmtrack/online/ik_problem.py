@@ -238,6 +238,12 @@ def _distance_routes(p: IKParams, it: IKTeam) -> dict[Route, AnalyticDistances |
     }
 
 
+# The projection's target for a sideways step beyond the band: just inside it, so that the step's nonlinearity (the
+# mid-step heading) does not leave it microns outside, which the acceptance refuses.
+LATERAL_PROJECTION_MARGIN = 0.99
+DIFFERENTIAL_CATCH_UP = 4.0  # a differential base's IK step bound over the plan's (`DifferentialBases.base_reach`)
+
+
 @dataclass(frozen=True)
 class DifferentialBases:
     """The rows of differential bases (`team.base.drive`) in eq_passage:ik: the yaw band and the sideways steps
@@ -245,13 +251,25 @@ class DifferentialBases:
 
     layout: DecisionLayout
     params: IKParams
+    # m per update and axis a base may move, rad its yaw may turn: DIFFERENTIAL_CATCH_UP times the plan's bounds
+    # (footprint.max_base_speed, max_yaw_rate_deg), so that the drive can follow (a longer jump, after updates
+    # refused in a row, cuts straight past obstacles) and a yaw far off its band turns into it over several updates
+    base_reach: float
+    yaw_reach: float
+
+    @classmethod
+    def of(cls, scenario: Scenario, layout: DecisionLayout) -> DifferentialBases:
+        p, fp = scenario.ik, scenario.footprint
+        catch_up = DIFFERENTIAL_CATCH_UP / p.rate_hz
+        return cls(layout, p, min(p.max_joint_step, catch_up * fp.max_base_speed),
+                   min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)))
 
     def bounds(self, lower: np.ndarray, upper: np.ndarray, yaw_ref: np.ndarray,
                q_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each yaw in [yaw_ref - band, yaw_ref + band] (rad, `yaw_band_deg`; yaw_ref (N,) on the branch nearest the
         previous yaw), clipped to what one update can reach from the previous target q_prev (nr,), set in
         `lower`, `upper` (nx,); returns `SolveData.lateral`."""
-        L, band, reach = self.layout, math.radians(self.params.yaw_band_deg), self.params.max_joint_step
+        L, band, reach = self.layout, math.radians(self.params.yaw_band_deg), self.yaw_reach
         yaw_prev = q_prev[L.yaw]
         lower[L.yaw] = np.clip(yaw_ref - band, yaw_prev - reach, yaw_prev + reach)
         upper[L.yaw] = np.clip(yaw_ref + band, yaw_prev - reach, yaw_prev + reach)
@@ -261,7 +279,7 @@ class DifferentialBases:
                           res: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows J (m, nx) and residuals res (m,) of a projection step at x with the sideways steps' rows appended
         (residual: their excess over `lateral_band`, so that the step keeps them in it)."""
-        band = self.params.lateral_band
+        band = LATERAL_PROJECTION_MARGIN * self.params.lateral_band
         e, J_lat = self.lateral(s, x)
         return np.vstack([J, J_lat]), np.concatenate([res, e - np.clip(e, -band, band)])
 
@@ -311,7 +329,7 @@ class IKProblem:
         limits = IKLimits.of(scenario, team, L)
         n_reg = len(L.posture)
         posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
-        differential = DifferentialBases(L, p) if scenario.team.base.drive == "differential" else None
+        differential = DifferentialBases.of(scenario, L) if scenario.team.base.drive == "differential" else None
         return cls(ik_team, L, grasp, routes, limits, posture, p, differential)
 
     def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -326,7 +344,8 @@ class IKProblem:
         move sideways to enter infeasible): it drives back into its band along its heading."""
         p, L = self.params, self.layout
         lower, upper = self.limits.lower.copy(), self.limits.upper.copy()
-        reach, hold = p.max_joint_step, math.inf if self.differential is not None else p.base_hold
+        diff = self.differential
+        reach, hold = (p.max_joint_step, p.base_hold) if diff is None else (diff.base_reach, math.inf)
         lo, hi = b_ref - p.base_tolerance, b_ref + p.base_tolerance
         lower[L.base_xy] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - hold)), b_prev - reach, b_prev + reach)
         upper[L.base_xy] = np.clip(np.maximum(hi, np.minimum(b_prev, hi + hold)), b_prev - reach, b_prev + reach)
