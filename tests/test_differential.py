@@ -112,13 +112,19 @@ def lateral_step_run(scenario, until=2.0):
 
 
 def test_a_differential_base_does_not_follow_a_sideways_step_a_holonomic_one_does(data, differential):
+    """Without the controller's steer (ik.steer_max_deg 0) the tyres hold it; with it, it turns towards the
+    step and slips only millimetres while it turns (the arm's joint 1 turning back against it)."""
     holonomic = scenario_with(data, {})
     side, _, slip = lateral_step_run(holonomic)
     assert side > 0.5 * STEP and slip is None
-    side, forward, slip = lateral_step_run(differential)
+    side, forward, slip = lateral_step_run(scenario_with(data, {"team.base.drive": "differential",
+                                                                "ik.steer_max_deg": 0.0}))
     assert abs(side) < 1e-4 and abs(forward) < 1e-3
     assert slip["max_drift_m"] < 1e-4 < differential.team.base.lateral_slip_bound
     assert slip["max_speed_m_s"] < 1e-3
+    side, forward, slip = lateral_step_run(differential)
+    assert abs(side) < 0.1 * STEP and abs(forward) < 0.2 * STEP
+    assert slip["max_drift_m"] < 0.1 * differential.team.base.lateral_slip_bound
 
 
 def test_the_ik_keeps_differential_bases_on_their_headings(differential):

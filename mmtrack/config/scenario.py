@@ -337,7 +337,8 @@ class IKParams:
     yaw_band_deg: float = Field(default=20.0, gt=0)
     # Differential bases: the yaw band's centre is the plan's heading turned towards the plan's base position, by
     # atan(n . e / steer_lookahead) for a base e m beside it (n . e), at most steer_max_deg (a pure-pursuit steer,
-    # mmtrack.core.unicycle.pursuit_turn), so that a base off its plan drives back onto it.
+    # mmtrack.core.unicycle.pursuit_turn), so that a base off its plan drives back onto it; the controller turns
+    # each yaw set point the same way towards the IK's base target (mmtrack.sim.control.steering). 0 deg: off.
     steer_lookahead: float = Field(default=0.3, gt=0)
     steer_max_deg: float = Field(default=45.0, ge=0, le=90)
     # The wall-clock wait for an answer of the IK worker process once it is ready (mmtrack.sim.closed_loop

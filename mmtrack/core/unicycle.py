@@ -18,10 +18,10 @@ def lateral_step(db: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return -sn * db[..., 0] + cs * db[..., 1], -(cs * db[..., 0] + sn * db[..., 1])
 
 
-def pursuit_turn(b: np.ndarray, b_des: np.ndarray, psi_des: np.ndarray, lookahead: float,
-                 max_turn: float) -> np.ndarray:
+def pursuit_turn(b: np.ndarray, b_des: np.ndarray, psi_des: np.ndarray, lookahead: float, max_turn: float,
+                 direction: np.ndarray | float = 1.0) -> np.ndarray:
     """A pure-pursuit steer: the turn delta (...,) rad of a unicycle's heading psi_des (...,) rad that takes it from
-    b (..., 2) m back onto b_des (..., 2) m while it moves on along psi_des, delta = atan(n(psi_des) . (b_des - b)
-    / lookahead), clipped to +-max_turn rad; lookahead m."""
+    b (..., 2) m back onto b_des (..., 2) m while it moves on along psi_des (direction +1; -1 backwards),
+    delta = atan(direction * n(psi_des) . (b_des - b) / lookahead), clipped to +-max_turn rad; lookahead m."""
     e_n = np.sum(lateral_unit(psi_des) * (b_des - b), axis=-1)
-    return np.clip(np.arctan2(e_n, lookahead), -max_turn, max_turn)
+    return np.clip(np.arctan2(direction * e_n, lookahead), -max_turn, max_turn)

@@ -31,6 +31,7 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, PassThrough
 
 from mmtrack.config.scenario import ControllerParams, ScenarioError, TeamSpec
+from mmtrack.core.unicycle import pursuit_turn
 from mmtrack.model.arms import arm_models
 from mmtrack.model.team import Team
 
@@ -83,6 +84,19 @@ def drive_forces(b: np.ndarray, v_b: np.ndarray, yaw: np.ndarray, b_des: np.ndar
     f = -kp * (b - b_des) - kv * v_b
     h = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
     return np.clip(np.sum(f * h, axis=-1), -limit, limit)[:, None] * h
+
+
+def steering(b: np.ndarray, v_b: np.ndarray, yaw: np.ndarray, b_des: np.ndarray, yaw_des: np.ndarray,
+             lookahead: float, max_turn: float) -> np.ndarray:
+    """A differential base's turn delta (N,) rad of its yaw set point toward its target b_des: the `pursuit_turn`
+    from b along yaw_des, the way the base moves along its heading h(yaw) (forward when still:
+    s = tanh((h . v_b + u0) / u0), u0 = 3 cm/s), so that the drive (`drive_forces`) takes a sideways error back
+    in. b, v_b, b_des (N, 2) m, m/s; yaw, yaw_des (N,) rad; lookahead m; max_turn rad."""
+    u = np.sum(np.stack([np.cos(yaw), np.sin(yaw)], axis=-1) * v_b, axis=-1)
+    return pursuit_turn(b, b_des, yaw_des, lookahead, max_turn, np.tanh((u + _STEER_U0) / _STEER_U0))
+
+
+_STEER_U0 = 0.03  # m/s: below -u0 along its heading a base counts as driving backwards (`steering`)
 
 
 class ControlLaw(Protocol):
@@ -175,10 +189,13 @@ class PdGravityController(Diagram):
         base = team.scenario.team.base
         self.differential = base.drive == "differential"
         self._drive_limit = base.drive_force_limit
+        ik = team.scenario.ik
+        self._steer = (ik.steer_lookahead, math.radians(ik.steer_max_deg))
         self._xy = np.array([s.start for s in team.slices])[:, None] + np.array([0, 1])  # (N, 2) base x, y
         plant, builder = team.plant, DiagramBuilder()
         q_des = builder.AddSystem(PassThrough(len(self._q_idx)))
         builder.ExportInput(q_des.get_input_port(), "q_des")
+        targets = q_des.get_output_port()
         if self.implicit and not self._feedforward:
             g = builder.AddSystem(InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
             select = np.zeros((plant.num_actuators(), plant.num_velocities()))
@@ -188,8 +205,12 @@ class PdGravityController(Diagram):
             builder.ExportInput(g.get_input_port_estimated_state(), "state")
             actuation = to_actuators.get_output_port()
             if self.differential:
+                steer = builder.AddSystem(_ActuationLeaf(self.steered, plant, len(self._q_idx), len(self._q_idx)))
+                builder.Connect(targets, steer.q_des_port)
+                builder.ConnectInput("state", steer.state_port)
+                targets = steer.actuation_port
                 drive = builder.AddSystem(_ActuationLeaf(self.drive_actuation, plant, len(self._q_idx)))
-                builder.Connect(q_des.get_output_port(), drive.q_des_port)
+                builder.Connect(targets, drive.q_des_port)
                 builder.ConnectInput("state", drive.state_port)
                 total = builder.AddSystem(Adder(2, plant.num_actuators()))
                 builder.Connect(actuation, total.get_input_port(0))
@@ -202,7 +223,7 @@ class PdGravityController(Diagram):
             builder.ExportInput(leaf.state_port, "state")
             builder.ExportOutput(leaf.actuation_port, "actuation")
         if self.implicit:
-            self._add_desired_states(builder, q_des, measured)
+            self._add_desired_states(builder, targets, measured)
         builder.BuildInto(self)
         self.measurement_error_port = self.GetInputPort("measurement_error") if self.implicit and measured else None
         self.state_port = self.GetInputPort("state")
@@ -211,12 +232,12 @@ class PdGravityController(Diagram):
         self.desired_state_ports = [self.GetOutputPort(f"desired_state_{r.index}") for r in team.robots
                                     ] if self.implicit else []
 
-    def _add_desired_states(self, builder: DiagramBuilder, q_des: PassThrough, measured: bool) -> None:
-        """The outputs desired_state_i, [q_des_i; 0] in robot i's actuator order; `measured`: minus the
-        input `measurement_error` [e_q; e_v] (2 N n_q, paper order), [q_des_i - e_q,i; -e_v,i], so that the
+    def _add_desired_states(self, builder: DiagramBuilder, source, measured: bool) -> None:
+        """The outputs desired_state_i, [q_des_i; 0] in robot i's actuator order, q_des from the output port
+        `source` (the targets, `steered` for differential bases); `measured`: minus the input
+        `measurement_error` [e_q; e_v] (2 N n_q, paper order), [q_des_i - e_q,i; -e_v,i], so that the
         plant's PD terms -K_p (q - q_d) - K_v (v - v_d) act on the reading q + e_q, v + e_v."""
         n = len(self._q_idx)
-        source = q_des.get_output_port()
         if measured:
             mux = builder.AddSystem(Multiplexer([n, 2 * n]))
             builder.Connect(source, mux.get_input_port(0))
@@ -236,7 +257,9 @@ class PdGravityController(Diagram):
 
     def torques(self, x: np.ndarray, q_des: np.ndarray, drive_limit: float = math.inf) -> np.ndarray:
         """tau (N n_q,) of eq_passage:control at plant state x, paper order (the whole law; a differential
-        base's x, y: its drive along the heading, clipped to `drive_limit` N)."""
+        base's x, y: its drive along the heading, clipped to `drive_limit` N, toward the `steered` targets)."""
+        if self.differential:
+            q_des = self.steered(x, q_des)
         self._plant.SetPositionsAndVelocities(self._context, x)
         tau = pd_gravity_torques(self._plant, self._context, q_des, self.kp, self.kv, self._q_idx, self._v_idx)
         if self._feedforward:
@@ -251,6 +274,17 @@ class PdGravityController(Diagram):
         q, v = x[self._q_idx], x[self._plant.num_positions() + self._v_idx]
         return drive_forces(q[self._xy], v[self._xy], q[self._xy[:, 0] + 2], q_des[self._xy], self.kp[:2],
                             self.kv[:2], limit)
+
+    def steered(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
+        """The targets q_des (N n_q,) with each differential base's yaw turned by its `steering` at plant state x
+        and its arm's joint 1 turned back as much (the arm stands on the yaw axis: its pose stays)."""
+        q, v = x[self._q_idx], x[self._plant.num_positions() + self._v_idx]
+        yaw = self._xy[:, 0] + 2
+        delta = steering(q[self._xy], v[self._xy], q[yaw], q_des[self._xy], q_des[yaw], *self._steer)
+        out = q_des.copy()
+        out[yaw] += delta
+        out[yaw + 1] -= delta
+        return out
 
     def drive_actuation(self, x: np.ndarray, q_des: np.ndarray) -> np.ndarray:
         """The differential bases' drive forces (`drive_forces`, clipped) by actuator index, 0 elsewhere."""
@@ -289,16 +323,17 @@ class PdGravityController(Diagram):
 
 
 class _ActuationLeaf(LeafSystem):
-    """A Python part of `PdGravityController`'s actuation: `fn(state, q_des)`, by actuator index
-    (`PdGravityController.actuation`, or `drive_actuation` beside the implicit form)."""
+    """A Python part of `PdGravityController`: `fn(state, q_des)`, by actuator index
+    (`PdGravityController.actuation`, or `drive_actuation` beside the implicit form), or of `n_out` entries
+    (`steered`: the targets, paper order)."""
 
-    def __init__(self, fn, plant: MultibodyPlant, n_q: int):
+    def __init__(self, fn, plant: MultibodyPlant, n_q: int, n_out: int | None = None):
         super().__init__()
         self._fn = fn
         self.state_port = self.DeclareVectorInputPort("state", BasicVector(plant.num_multibody_states()))
         self.q_des_port = self.DeclareVectorInputPort("q_des", BasicVector(n_q))
-        self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(plant.num_actuators()),
-                                                           self._calc)
+        n_out = plant.num_actuators() if n_out is None else n_out
+        self.actuation_port = self.DeclareVectorOutputPort("actuation", BasicVector(n_out), self._calc)
 
     def _calc(self, context, output) -> None:
         output.SetFromVector(self._fn(self.state_port.Eval(context), self.q_des_port.Eval(context)))
