@@ -1,10 +1,12 @@
 # The paper's world (data/paper.yaml, which documents the format) with differential-drive bases: each base
 # drives only along its heading, its tyres resist sideways motion (docs/physics.md, "The differential base"),
 # the footprint plans unicycles (footprint.holonomic false, derived from team.base.drive) and the IK keeps
-# each base's steps along its heading (ik.lateral_band, ik.yaw_band_deg).
-# Today this run FAILS (docs/physics.md, "The differential base"): it plans (the unicycle footprint, 33 s
-# loaded), but a base slips 0.44 m sideways within 1 s and touches triangle_left at t = 65 s, and the object
-# misses the later waypoints. It is shipped as the case to make work, not as a result.
+# each base's steps along its heading (ik.lateral_band, ik.yaw_band_deg, steered back onto the plan by
+# ik.steer_lookahead, ik.steer_max_deg).
+# Today this run still FAILS (docs/physics.md, "The differential base"; commit 81a5770): it plans (the unicycle
+# footprint, 35-41 s loaded), touches no obstacle and meets every waypoint up to t = 201 s, but where the plan
+# turns the team round at (-7, -1) the IK falls behind: the object misses F[220,230] and a base slips 6.5 cm
+# within 1 s (bound 5 cm). It is shipped as the case to make work, not as a result.
 #
 # Format (every scenario file): lengths m, masses kg, times s, angles deg (fields *_deg).
 # Unknown keys are errors; omitted optional sections take the defaults documented in
