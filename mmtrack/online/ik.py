@@ -26,13 +26,13 @@ from pydrake.math import RollPitchYaw
 from pydrake.solvers import SnoptSolver, SolverOptions
 
 from mmtrack.config.scenario import Scenario
-from mmtrack.core.unicycle import pursuit_turn
 from mmtrack.model import formation
 from mmtrack.model.initial import initial_configuration
 from mmtrack.online.collision import base_sphere_radius
 from mmtrack.online.ik_problem import (
     GRASP_LEVER,
     DecisionLayout,
+    DifferentialBases,
     GraspPoints,
     IKLimits,
     IKProblem,
@@ -136,7 +136,6 @@ class OnlineIK:
         self.routes = self.problem.routes
         self.route: Route = route or self.params.distance_route  # the route of a solve not told otherwise
         self.q_initial = self.layout.q_default[self.layout.q_robots]  # the initial grasp (sum of n_q,)
-        self._steer = (self.params.steer_lookahead, math.radians(self.params.steer_max_deg))  # differential bases
         # numba compiles (or loads) its kernels here, not inside the first solve
         self.kinematics(self.x_of(self.q_initial), np.zeros(3))
 
@@ -207,15 +206,8 @@ class OnlineIK:
         """This solve's targets, origin x_origin = (q0, x_od, rpy0), bounds and active terms."""
         p, L = self.params, self.layout
         b_ref = np.asarray(b_ref, float).reshape(L.n, 2)
-        yaw_prev = q_prev[L.yaw]
-        # Any footprint source: take each yaw reference on the branch nearest the previous yaw (a differential
-        # base's heading either way along it: it drives backwards too).
         diff = self.problem.differential
-        wrap = _wrap if diff is None else _wrap_half
-        yaw_ref = np.asarray(yaw_ref, float).reshape(L.n)
-        if diff is not None:  # steered back onto b_ref along the plan's direction of motion yaw_ref
-            yaw_ref = yaw_ref + pursuit_turn(q_prev[L.base_xy], b_ref, yaw_ref, *self._steer)
-        yaw_ref = yaw_prev + wrap(yaw_ref - yaw_prev)
+        yaw_ref = _yaw_reference(diff, np.asarray(yaw_ref, float).reshape(L.n), q_prev[L.yaw], q_prev, b_ref)
         x_od = np.asarray(x_od, float).copy()
         rpy0 = [0.0, 0.0, math.radians(self.scenario.object.yaw_deg) if yaw_o_ref is None else yaw_o_ref]
         lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy])
@@ -236,17 +228,12 @@ class OnlineIK:
         step from p_prev (3,) m, which keeps the grasp exact; clipped to the bounds."""
         L = self.layout
         x_init = x_prev.copy()
-        step = s.x_od[:2] - p_prev[:2]
-        diff = self.problem.differential
-        if diff is not None:  # no longer than the bases' reach, so that the bounds do not clip the grasp apart
-            step = step * min(1.0, diff.base_reach / max(np.abs(step).max(), 1e-12))
+        diff, step = self.problem.differential, s.x_od[:2] - p_prev[:2]
+        step = step if diff is None else diff.within_reach(step)
         x_init[L.base_xy] += step
         x_init[L.p_WO][:2] += step
         x_init = np.clip(x_init, s.lower, s.upper)
-        if diff is not None:  # a yaw the bounds turn: its arm's joint 1 turns back (the arm stands on the yaw axis)
-            x_init[L.joint1] = np.clip(x_init[L.joint1] - (x_init[L.yaw] - x_prev[L.yaw]), s.lower[L.joint1],
-                                       s.upper[L.joint1])
-        return x_init
+        return x_init if diff is None else diff.joint1_turned_back(s, x_init, x_prev)
 
     def _run_snopt(self, s: SolveData, x_init: np.ndarray, budget: int) -> tuple[int, np.ndarray]:
         """SNOPT from x_init for `budget` major iterations: its INFO and its last iterate x (nx,)."""
@@ -255,9 +242,8 @@ class OnlineIK:
         return int(result.get_solver_details().info), result.GetSolution(v) + s.origin
 
     def _restore_grasp(self, s: SolveData, x: np.ndarray) -> np.ndarray:
-        """Up to `GRASP_PROJECTION_STEPS` minimum-norm Gauss-Newton steps onto the grasp constraints
-        (13b, 13c) and differential bases' lateral bands from the budget's last iterate: the budget may stop
-        before feasibility."""
+        """Up to `GRASP_PROJECTION_STEPS` minimum-norm Gauss-Newton steps onto the grasp constraints (13b, 13c)
+        and differential bases' lateral bands from the budget's last iterate: it may stop before feasibility."""
         for _ in range(GRASP_PROJECTION_STEPS):
             if not np.all(np.isfinite(x)):
                 break
@@ -333,6 +319,16 @@ class OnlineIK:
     def x_of(self, q_robots: np.ndarray) -> np.ndarray:
         """Decision vector for robot coordinates q (sum of n_q,), the object pose implied by the hands."""
         return self.layout.join(q_robots, *self.object_pose_of(q_robots))
+
+
+def _yaw_reference(diff: DifferentialBases | None, yaw_ref: np.ndarray, yaw_prev: np.ndarray, q_prev: np.ndarray,
+                   b_ref: np.ndarray) -> np.ndarray:
+    """Any footprint source's yaw reference (N,) rad on the branch nearest the previous yaw yaw_prev (a differential
+    base's heading either way along it: it drives backwards too), a differential base's `DifferentialBases.steered`
+    back onto the plan's b_ref (N, 2) m from the previous target q_prev."""
+    if diff is None:
+        return yaw_prev + _wrap(yaw_ref - yaw_prev)
+    return yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev)
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

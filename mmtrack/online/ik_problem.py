@@ -51,7 +51,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import IKParams, Scenario
 from mmtrack.core.evaluators import drake_evaluator
-from mmtrack.core.unicycle import lateral_step, lateral_unit
+from mmtrack.core.unicycle import lateral_step, lateral_unit, pursuit_turn
 from mmtrack.model.team import Team, add_team
 from mmtrack.online.collision import (
     AnalyticDistances,
@@ -263,6 +263,26 @@ class DifferentialBases:
         catch_up = DIFFERENTIAL_CATCH_UP / p.rate_hz
         return cls(layout, p, min(p.max_joint_step, catch_up * fp.max_base_speed),
                    min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)))
+
+    def steered(self, yaw_ref: np.ndarray, q_prev: np.ndarray, b_ref: np.ndarray) -> np.ndarray:
+        """The plan's headings yaw_ref (N,) rad (its directions of motion) turned to take the previous target's bases
+        (q_prev (nr,)) back onto the plan's b_ref (N, 2) m: the `pursuit_turn` of `steer_lookahead`, `steer_max_deg`."""
+        p = self.params
+        return yaw_ref + pursuit_turn(q_prev[self.layout.base_xy], b_ref, yaw_ref, p.steer_lookahead,
+                                      math.radians(p.steer_max_deg))
+
+    def within_reach(self, step: np.ndarray) -> np.ndarray:
+        """The warm start's common step (2,) m shortened to `base_reach`, so that the bounds do not clip the grasp
+        apart."""
+        return step * min(1.0, self.base_reach / max(np.abs(step).max(), 1e-12))
+
+    def joint1_turned_back(self, s: SolveData, x: np.ndarray, x_prev: np.ndarray) -> np.ndarray:
+        """x (nx,) with each arm's joint 1 turned back against its base's yaw change from x_prev (the arm stands on
+        the yaw axis: its pose stays), within the bounds of s."""
+        L = self.layout
+        x = x.copy()
+        x[L.joint1] = np.clip(x[L.joint1] - (x[L.yaw] - x_prev[L.yaw]), s.lower[L.joint1], s.upper[L.joint1])
+        return x
 
     def bounds(self, lower: np.ndarray, upper: np.ndarray, yaw_ref: np.ndarray,
                q_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
