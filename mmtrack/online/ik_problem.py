@@ -51,7 +51,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from mmtrack.config.scenario import IKParams, Scenario
 from mmtrack.core.evaluators import drake_evaluator
-from mmtrack.core.unicycle import lateral_step, lateral_unit
+from mmtrack.core.unicycle import lateral_step, lateral_unit, pursuit_turn
 from mmtrack.model.team import Team, add_team
 from mmtrack.online.collision import (
     AnalyticDistances,
@@ -239,6 +239,12 @@ def _distance_routes(p: IKParams, it: IKTeam) -> dict[Route, AnalyticDistances |
     }
 
 
+# The projection's target for a sideways step beyond the band: just inside it, so that the step's nonlinearity (the
+# mid-step heading) does not leave it microns outside, which the acceptance refuses.
+LATERAL_PROJECTION_MARGIN = 0.99
+DIFFERENTIAL_CATCH_UP = 4.0  # a differential base's IK step bound over the plan's (`DifferentialBases.base_reach`)
+
+
 @dataclass(frozen=True)
 class DifferentialBases:
     """The rows of differential bases (`team.base.drive`) in eq_passage:ik: the yaw band and the sideways steps
@@ -246,13 +252,45 @@ class DifferentialBases:
 
     layout: DecisionLayout
     params: IKParams
+    # m per update and axis a base may move, rad its yaw may turn: DIFFERENTIAL_CATCH_UP times the plan's bounds
+    # (footprint.max_base_speed, max_yaw_rate_deg), so that the drive can follow (a longer jump, after updates
+    # refused in a row, cuts straight past obstacles) and a yaw far off its band turns into it over several updates
+    base_reach: float
+    yaw_reach: float
+
+    @classmethod
+    def of(cls, scenario: Scenario, layout: DecisionLayout) -> DifferentialBases:
+        p, fp = scenario.ik, scenario.footprint
+        catch_up = DIFFERENTIAL_CATCH_UP / p.rate_hz
+        return cls(layout, p, min(p.max_joint_step, catch_up * fp.max_base_speed),
+                   min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)))
+
+    def steered(self, yaw_ref: np.ndarray, q_prev: np.ndarray, b_ref: np.ndarray) -> np.ndarray:
+        """The plan's headings yaw_ref (N,) rad (its directions of motion) turned to take the previous target's bases
+        (q_prev (nr,)) back onto the plan's b_ref (N, 2) m: the `pursuit_turn` of `steer_lookahead`, `steer_max_deg`."""
+        p = self.params
+        return yaw_ref + pursuit_turn(q_prev[self.layout.base_xy], b_ref, yaw_ref, p.steer_lookahead,
+                                      math.radians(p.steer_max_deg))
+
+    def within_reach(self, step: np.ndarray) -> np.ndarray:
+        """The warm start's common step (2,) m shortened to `base_reach`, so that the bounds do not clip the grasp
+        apart."""
+        return step * min(1.0, self.base_reach / max(np.abs(step).max(), 1e-12))
+
+    def joint1_turned_back(self, s: SolveData, x: np.ndarray, x_prev: np.ndarray) -> np.ndarray:
+        """x (nx,) with each arm's joint 1 turned back against its base's yaw change from x_prev (the arm stands on
+        the yaw axis: its pose stays), within the bounds of s."""
+        L = self.layout
+        x = x.copy()
+        x[L.joint1] = np.clip(x[L.joint1] - (x[L.yaw] - x_prev[L.yaw]), s.lower[L.joint1], s.upper[L.joint1])
+        return x
 
     def bounds(self, lower: np.ndarray, upper: np.ndarray, yaw_ref: np.ndarray,
                q_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each yaw in [yaw_ref - band, yaw_ref + band] (rad, `yaw_band_deg`; yaw_ref (N,) on the branch nearest the
         previous yaw), clipped to what one update can reach from the previous target q_prev (nr,), set in
         `lower`, `upper` (nx,); returns `SolveData.lateral`."""
-        L, band, reach = self.layout, math.radians(self.params.yaw_band_deg), self.params.max_joint_step
+        L, band, reach = self.layout, math.radians(self.params.yaw_band_deg), self.yaw_reach
         yaw_prev = q_prev[L.yaw]
         lower[L.yaw] = np.clip(yaw_ref - band, yaw_prev - reach, yaw_prev + reach)
         upper[L.yaw] = np.clip(yaw_ref + band, yaw_prev - reach, yaw_prev + reach)
@@ -262,7 +300,7 @@ class DifferentialBases:
                           res: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows J (m, nx) and residuals res (m,) of a projection step at x with the sideways steps' rows appended
         (residual: their excess over `lateral_band`, so that the step keeps them in it)."""
-        band = self.params.lateral_band
+        band = LATERAL_PROJECTION_MARGIN * self.params.lateral_band
         e, J_lat = self.lateral(s, x)
         return np.vstack([J, J_lat]), np.concatenate([res, e - np.clip(e, -band, band)])
 
@@ -312,7 +350,7 @@ class IKProblem:
         limits = IKLimits.of(scenario, team, L)
         n_reg = len(L.posture)
         posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
-        differential = DifferentialBases(L, p) if scenario.team.base.drive == "differential" else None
+        differential = DifferentialBases.of(scenario, L) if scenario.team.base.drive == "differential" else None
         return cls(ik_team, L, grasp, routes, limits, posture, p, differential)
 
     def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray,
@@ -330,7 +368,8 @@ class IKProblem:
         move sideways to enter infeasible): it drives back into its band along its heading."""
         p, L = self.params, self.layout
         lower, upper = self.limits.lower.copy(), self.limits.upper.copy()
-        reach, hold = p.max_joint_step, math.inf if self.differential is not None else p.base_hold
+        diff = self.differential
+        reach, hold = (p.max_joint_step, p.base_hold) if diff is None else (diff.base_reach, math.inf)
         if b_ref_prev is not None and p.recovery_hold > hold:
             behind = np.abs(b_prev - b_ref_prev) > p.base_tolerance + _BAND_TOLERANCE
             hold = np.where(behind.any(axis=-1, keepdims=True), p.recovery_hold, hold)
