@@ -19,7 +19,7 @@ as the scenario's own errors do, by dots and list indices: `seed`, `team.n_robot
 `controller.kp_arm`, `obstacles[0].height`, `simulation.plant.time_step` (Drake's config structs). The
 value replaces that key of the scenario file's YAML mapping (missing mappings are created), and every
 cell's scenario is validated before anything runs, so a bad grid gets the scenario file's one-line
-errors naming the grid entry: `grid.product.team.n_robots[1]: Input should be less than or equal to 4`.
+errors naming the grid entry: `grid.product.team.n_robots[1]: Input should be less than or equal to 6`.
 
 The output folder DIR:
 
