@@ -15,7 +15,7 @@ import math
 import xml.etree.ElementTree as ET
 
 from mmtrack.model import urdf_arm
-from mmtrack.model.arm_model import ArmModel, Collision, JointLimits, Visual
+from mmtrack.model.arm_model import ArmModel
 
 JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
           "wrist_3_joint")
@@ -53,16 +53,6 @@ SOURCE = urdf_arm.UrdfArm(name="ur5", description="ur_description", urdf="urdf/u
                           edit=_edit)
 
 
-def add_ur5(plant, model_name: str, collision: Collision = "mesh", visual: Visual = "full"):
-    """Add one UR5 to `plant` as model instance `model_name`, actuators on its six joints; `base_link` floats."""
-    return urdf_arm.add(SOURCE, JOINTS, plant, model_name, collision, visual)
-
-
-def joint_limits() -> JointLimits:
-    """The URDF's limits of the six joints: position (rad), velocity (rad/s), effort (N*m)."""
-    return urdf_arm.joint_limits(SOURCE, JOINTS)
-
-
 UR5 = ArmModel(
     name="ur5",
     joints=JOINTS,
@@ -86,7 +76,6 @@ UR5 = ArmModel(
     # boundary points of quick.yaml's three robots; this one holds on all of them.
     reach_max=0.62,
     reach_object_distance=0.60,
-    add_to_plant=add_ur5,
-    prepare=lambda: urdf_arm.prepare(SOURCE),
-    read_limits=joint_limits,
+    # added with actuators on the six joints, `base_link` left floating; the URDF's limits
+    **urdf_arm.model_functions(SOURCE, JOINTS),
 )

@@ -22,7 +22,7 @@ import os
 import shutil
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 from typing import Callable
 
@@ -293,3 +293,9 @@ def joint_limits(arm: UrdfArm, joints: tuple[str, ...]) -> JointLimits:
     lower, upper, velocity, effort = (tuple(float(limit[n].get(k)) for n in joints)
                                       for k in ("lower", "upper", "velocity", "effort"))
     return JointLimits(lower, upper, velocity, effort)
+
+
+def model_functions(arm: UrdfArm, joints: tuple[str, ...]) -> dict[str, Callable]:
+    """`ArmModel`'s `add_to_plant`, `prepare` and `read_limits` for the URDF arm `arm` actuated on `joints`."""
+    return {"add_to_plant": partial(add, arm, joints), "prepare": partial(prepare, arm),
+            "read_limits": partial(joint_limits, arm, joints)}
