@@ -170,19 +170,9 @@ class OnlineIK:
         """Selective activation (Section 4.2): the object's target within `activation_distance` of an obstacle."""
         return bool(self.scenario.clearance(np.asarray(x_od, float)) < self.params.activation_distance)
 
-    def solve(
-        self,
-        t_k: float,
-        x_od: np.ndarray,
-        b_ref: np.ndarray,
-        yaw_ref: np.ndarray,
-        q_prev: np.ndarray,
-        max_iterations: int | None = None,
-        collision: bool = True,
-        route: Route | None = None,
-        yaw_o_ref: float | None = None,
-        b_ref_prev: np.ndarray | None = None,
-    ) -> IKRecord:
+    def solve(self, t_k: float, x_od: np.ndarray, b_ref: np.ndarray, yaw_ref: np.ndarray, q_prev: np.ndarray,
+              max_iterations: int | None = None, collision: bool = True, route: Route | None = None,
+              yaw_o_ref: float | None = None, b_ref_prev: np.ndarray | None = None) -> IKRecord:
         """One IK update at t_k (s): targets x_od (3,) m, b_ref (N, 2) m, yaw_ref (N,) rad; warm start q_prev;
         `b_ref_prev` (N, 2) m the previous update's b_ref, which `ik.recovery_hold` needs (None: no such hold).
 
