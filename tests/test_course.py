@@ -75,12 +75,13 @@ def test_layout(course):
 
 
 def answer_lines(code):
-    """The lines of a solution's answers (between the markers)."""
+    """The lines of a solution's answers (between the markers), but its imports: the library's names are no
+    answer, and the notebooks import them too."""
     inside, lines = False, []
     for line in code.splitlines():
         if line.strip() in (BEGIN, END):
             inside = line.strip() == BEGIN
-        elif inside and line.strip():
+        elif inside and line.strip() and not line.strip().startswith(("import ", "from ")):
             lines.append(line.strip())
     return lines
 
