@@ -30,6 +30,7 @@ from mmtrack.model import formation
 from mmtrack.model.initial import initial_configuration
 from mmtrack.online.collision import base_sphere_radius
 from mmtrack.online.ik_problem import (
+    BAND_TOLERANCE,
     GRASP_LEVER,
     DecisionLayout,
     DifferentialBases,
@@ -102,7 +103,7 @@ def _snopt_options(iterations: int, step_limit: float) -> SolverOptions:
 
 def _refusal(problem: IKProblem, s: SolveData, rec: IKRecord, x: np.ndarray, q_prev: np.ndarray) -> str:
     """Why the solution x (its record `rec`) is not usable as a target at all, or '' when it is."""
-    p, tol = problem.params, 1e-6
+    p, tol = problem.params, BAND_TOLERANCE
     if not np.all(np.isfinite(x)):
         return "non-finite solution"
     if np.any(x < s.lower - tol) or np.any(x > s.upper + tol):

@@ -66,7 +66,7 @@ from mmtrack.online.collision import (
 # m, spacing of the three points per hand that fix the grasp (13b, 13c): long enough that an orientation
 # error shows as a distance of the same order as a position error.
 GRASP_LEVER = 0.2
-_BAND_TOLERANCE = 1e-6  # m: an accepted solve meets its bounds to this (`ik._refusal`)
+BAND_TOLERANCE = 1e-6  # m (rad for joints): an accepted solve meets its bounds to this (`ik._refusal`)
 Route = Literal["analytic", "autodiff"]
 
 
@@ -371,7 +371,7 @@ class IKProblem:
         diff = self.differential
         reach, hold = (p.max_joint_step, p.base_hold) if diff is None else (diff.base_reach, math.inf)
         if b_ref_prev is not None and p.recovery_hold > hold:
-            behind = np.abs(b_prev - b_ref_prev) > p.base_tolerance + _BAND_TOLERANCE
+            behind = np.abs(b_prev - b_ref_prev) > p.base_tolerance + BAND_TOLERANCE
             hold = np.where(behind.any(axis=-1, keepdims=True), p.recovery_hold, hold)
         lo, hi = b_ref - p.base_tolerance, b_ref + p.base_tolerance
         lower[L.base_xy] = np.clip(np.minimum(lo, np.maximum(b_prev, lo - hold)), b_prev - reach, b_prev + reach)

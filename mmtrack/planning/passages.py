@@ -217,14 +217,14 @@ class _BoundPlant:
                         for arm, m in zip(arms, models)]
         self.lo, self.hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
         for q in self.robot_q:
-            self.lo[q[3:]] += JOINT_MARGIN
-            self.hi[q[3:]] -= JOINT_MARGIN
+            self.lo[q[len(BASE_JOINTS):]] += JOINT_MARGIN
+            self.hi[q[len(BASE_JOINTS):]] -= JOINT_MARGIN
 
     def arms_ready(self, q: np.ndarray) -> np.ndarray:
         """q (plant) with every arm at q_ready."""
         q = q.copy()
         for arm, rq in zip(self.arms, self.robot_q):
-            q[rq[3:]] = arm.ready()
+            q[rq[len(BASE_JOINTS):]] = arm.ready()
         return q
 
     def _robot_joints(self, arm: ArmModel, model) -> list:

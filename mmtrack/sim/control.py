@@ -97,6 +97,9 @@ def drive_forces(b: np.ndarray, v_b: np.ndarray, yaw: np.ndarray, b_des: np.ndar
     return np.clip(np.sum(f * h, axis=-1), -limit, limit)[:, None] * h
 
 
+_STEER_U0 = 0.03  # m/s: below -u0 along its heading a base counts as driving backwards (`steering`)
+
+
 def steering(b: np.ndarray, v_b: np.ndarray, yaw: np.ndarray, b_des: np.ndarray, yaw_des: np.ndarray,
              lookahead: float, max_turn: float) -> np.ndarray:
     """A differential base's turn delta (N,) rad of its yaw set point toward its target b_des: the `pursuit_turn`
@@ -105,9 +108,6 @@ def steering(b: np.ndarray, v_b: np.ndarray, yaw: np.ndarray, b_des: np.ndarray,
     in. b, v_b, b_des (N, 2) m, m/s; yaw, yaw_des (N,) rad; lookahead m; max_turn rad."""
     u = np.sum(np.stack([np.cos(yaw), np.sin(yaw)], axis=-1) * v_b, axis=-1)
     return pursuit_turn(b, b_des, yaw_des, lookahead, max_turn, np.tanh((u + _STEER_U0) / _STEER_U0))
-
-
-_STEER_U0 = 0.03  # m/s: below -u0 along its heading a base counts as driving backwards (`steering`)
 
 
 class ControlLaw(Protocol):
