@@ -3,6 +3,7 @@ checked from the plan's arrays with code independent of mmtrack.planning.footpri
 reach band (measured on the Panda) and footprint-aware re-planning of the object."""
 import csv
 import dataclasses
+import itertools
 import json
 import math
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.trajectories import PiecewisePolynomial
 
 from mmtrack.config.scenario import ScenarioError, load_scenario, scenario_from_dict
@@ -25,6 +27,8 @@ from mmtrack.planning.footprint import (
     scenario_superellipses,
     write_base_trajectories_csv,
 )
+from mmtrack.planning.footprint.problem import build_problem
+from mmtrack.planning.footprint.rows import pair_cost, step_rows
 from mmtrack.planning.footprint.windows import split_run
 from mmtrack.planning.plan import plan_object, plan_offline
 from mmtrack.studies.worlds import generate_world
@@ -195,6 +199,47 @@ def check_reach_band(s, p, b, tol=1e-5):
     g = p[:, None, :2] + grasp_points_O(s)[:, :2] @ np.array([[c, -sn], [sn, c]]).T
     assert np.linalg.norm(b - g, axis=-1).max() <= s.footprint.reach_max + tol
     assert np.linalg.norm(b - p[:, None, :2], axis=-1).min() >= s.footprint.reach_object_distance - tol
+
+
+@pytest.mark.parametrize("formulation", ["reach", "paper"])
+def test_step_rows_and_cost_match_their_formulas_and_derivatives(formulation):
+    """The rows of eq. (12) (compiled by numba) against the formulas with the super-ellipses' own F and
+    plain numpy, and their Jacobians against central differences, for teams of 2 to 6 and 0 to 3 obstacles."""
+    s = load_scenario(DATA / "quick.yaml")
+    s = dataclasses.replace(s, footprint=dataclasses.replace(s.footprint, formulation=formulation))
+    pr0 = build_problem(s, plan_object(s).object_trajectory, s.footprint.n_steps)
+    rng = np.random.default_rng(3)
+    for N in (2, 3, 4, 5, 6):
+        pairs = np.array(list(itertools.combinations(range(N), 2)))
+        pr = dataclasses.replace(pr0, N=N, pairs=pairs, alpha=rng.uniform(0.5, 1.5, len(pairs)),
+                                 g=rng.normal(0, 2, (pr0.K + 1, N, 2)), reach_max=np.full(N, 0.8),
+                                 reach_object_distance=np.full(N, 0.4))
+        for k, L in ((0, 0), (pr.K // 2, 2), (pr.K - 1, 3)):
+            ses = list(scenario_superellipses(s))[:L]
+            fun, lb, ub = step_rows(pr, k, ses)
+            b = pr.p[k, :2] + rng.normal(0, 1.0, (N, 2))
+            y, J = fun(b.ravel())
+            assert y.shape == lb.shape == ub.shape and J.shape == (len(y), 2 * N)
+            n = s.footprint.superellipse_exponent
+            obstacles = [(se.F(b[i]) / se.rho) ** (1 / n) - 1 for i in range(N) for se in ses]
+            dist = [np.linalg.norm(b[i] - b[j]) for i, j in pairs]
+            height = pr.z_ref - pr.params.kappa * np.mean(dist) - pr.p[k, 2]
+            expected = obstacles + [d**2 for d in dist] + [height]
+            if formulation == "paper":
+                expected += [np.sum(((b.mean(axis=0) - pr.c[k]) / pr.params.centroid_tolerance) ** 2)]
+            else:
+                expected += list(np.linalg.norm(b - pr.g[k], axis=1)) + list(np.linalg.norm(b - pr.p[k, :2], axis=1))
+            np.testing.assert_allclose(y, expected, rtol=1e-12, atol=1e-12)
+            z, h = b.ravel(), 1e-6
+            J_fd = np.array([(fun(z + h * e)[0] - fun(z - h * e)[0]) / (2 * h) for e in np.eye(2 * N)]).T
+            np.testing.assert_allclose(J, J_fd, atol=1e-6 * max(1.0, np.abs(J).max()))
+        cost = pair_cost(pr)
+        b = rng.normal(0, 1.0, 2 * N)
+        e = np.array([np.linalg.norm(b.reshape(N, 2)[i] - b.reshape(N, 2)[j]) ** 2 for i, j in pairs]) - pr.alpha**2
+        assert cost(b) == pytest.approx(pr.params.pair_weight * e @ e, rel=1e-12)
+        grad = cost(InitializeAutoDiff(b)).derivatives()
+        grad_fd = [(cost(b + 1e-6 * d) - cost(b - 1e-6 * d)) / 2e-6 for d in np.eye(2 * N)]
+        np.testing.assert_allclose(grad, grad_fd, rtol=1e-5, atol=1e-6)
 
 
 def test_quick_plan_satisfies_every_constraint(tmp_path):

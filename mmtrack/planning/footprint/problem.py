@@ -94,12 +94,6 @@ def build_problem(scenario: Scenario, p_WO: PiecewisePolynomial, n_steps: int) -
     )
 
 
-def pair_vectors(B: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pair vectors (P, 2) and distances (P,) of one step's bases B (N, 2), m."""
-    d = B[pairs[:, 0]] - B[pairs[:, 1]]
-    return d, np.linalg.norm(d, axis=1)
-
-
 def near_obstacles(pr: Problem, k: int) -> list[int]:
     """Obstacles whose super-ellipse is within reach of the bases at step k (`REACH_SLACK`)."""
     reach = team_radius(pr.scenario) + REACH_SLACK

@@ -22,43 +22,91 @@
 
 Drake evaluates a constraint with AutoDiff over its bound variables, so each step is one constraint
 (one over all steps would carry dense (K+1) 2N derivatives per row); `drake_evaluator` wraps these.
+SNOPT evaluates each step tens of thousands of times, so the rows are filled in loops compiled by numba
+(`_fill_rows`, `_pair_terms`), which repeat numpy's operations in numpy's order: the plans are the bits they
+were with numpy alone (its SIMD power stays numpy's, `_obstacle_powers`).
 """
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from mmtrack.core.evaluators import drake_evaluator
 from mmtrack.core.shapes import SuperEllipse
-from mmtrack.planning.footprint.problem import Problem, pair_vectors
+from mmtrack.planning.footprint.problem import Problem
 
 # A floor under F_l, a distance or a squared distance: keeps the rows and their Jacobians finite
 # where a base is on an obstacle's centre or two bases (or a base and its anchor) coincide.
 _FLOOR = 1e-12
 
 
-def _obstacle_rows(B: np.ndarray, centers: np.ndarray, semi_axes: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(12e) root form (F_l / rho_l)^(1/n) - 1 (>= 0) of bases B (N, 2) for super-ellipses with `centers`
-    and `semi_axes` (L, 2), m (semi-axes a_l rho_l^(1/n)); rows (N L,) and Jacobian (N L, 2N)."""
-    N = len(B)
-    d = (B[:, None, :] - centers) / semi_axes  # (N, L, 2)
-    R = np.maximum(np.sum(np.abs(d) ** n, axis=-1), _FLOOR) ** (1 / n)
-    dR = (R[..., None] ** (1 - n)) * np.abs(d) ** (n - 1) * np.sign(d) / semi_axes  # (N, L, 2)
-    J = np.zeros((N, len(centers), N, 2))
-    J[np.arange(N), :, np.arange(N), :] = dR
-    return (R - 1).ravel(), J.reshape(-1, 2 * N)
+def _obstacle_powers(B: np.ndarray, centers: np.ndarray, semi_axes: np.ndarray, n: float):
+    """(12e) of bases B (N, 2) for super-ellipses with `centers` and `semi_axes` (L, 2), m (semi-axes
+    a_l rho_l^(1/n)): the scaled offsets d (N, L, 2), the root form R = (F_l / rho_l)^(1/n) (N, L) and the
+    powers R^(1-n) (N, L), |d|^(n-1) (N, L, 2) of its Jacobian. These stay numpy's (its power is SIMD code on
+    some CPUs, not the C library's): `_fill_rows` does the rest."""
+    d = (B[:, None, :] - centers) / semi_axes
+    ad = np.abs(d)
+    F = ad**n
+    R = np.maximum(F[..., 0] + F[..., 1], _FLOOR) ** (1 / n)
+    return d, R, R[..., None] ** (1 - n), ad ** (n - 1)
 
 
-def _spread_rows(pr: Problem, k: int, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Squared base distances (P,) m^2 and the (12d) height error z_obj - p_WO,z(t_k) (1,) m of bases
-    B (N, 2); rows (P + 1,) and Jacobian (P + 1, 2N)."""
-    N, P, kappa = pr.N, len(pr.alpha), pr.params.kappa
-    dv, dist = pair_vectors(B, pr.pairs)
+@njit(cache=True)
+def _pairwise_sum(a: np.ndarray) -> float:
+    """sum(a) of a 1-D array of fewer than 128 values in numpy's order (its pairwise summation)."""
+    n = len(a)
+    if n < 8:
+        res = 0.0
+        for v in a:
+            res += v
+        return res
+    r = a[:8].copy()
+    i = 8
+    while i < n - n % 8:
+        r += a[i: i + 8]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for v in a[i:]:
+        res += v
+    return 0.0 + res
+
+
+@njit(cache=True)
+def _fill_rows(B, d, R, Rn, dn, semi_axes, pairs, kappa, z_ref, p_z, anchors, y, J):
+    """The rows of `step_rows` but the centroid's into y (m,) and J (m, 2N), zero on entry, with numpy's
+    operations in numpy's order (the plans do not change in the last bits): (12e) R - 1 from
+    `_obstacle_powers`, the squared base distances of `pairs` (P, 2), the (12d) height error and, for
+    each anchor set a (N, 2) in `anchors` (A, N, 2), ||b_i - a_i|| in the last A N rows."""
+    N, L, P = d.shape[0], d.shape[1], pairs.shape[0]
+    for i in range(N):
+        for m in range(L):
+            y[i * L + m] = R[i, m] - 1
+            for c in range(2):
+                J[i * L + m, 2 * i + c] = Rn[i, m, 0] * dn[i, m, c] * np.sign(d[i, m, c]) / semi_axes[m, c]
+    r0 = N * L
+    dist = np.empty(P)
     Jd = np.zeros((P, N, 2))
-    Jd[np.arange(P), pr.pairs[:, 0]] = 2 * dv
-    Jd[np.arange(P), pr.pairs[:, 1]] = -2 * dv
-    Jh = -kappa / P * (Jd / (2 * np.maximum(dist, _FLOOR)[:, None, None])).sum(axis=0)
-    height = pr.z_ref - kappa * dist.mean() - pr.p[k, 2]
-    return np.concatenate([dist**2, [height]]), np.vstack([Jd.reshape(P, 2 * N), Jh.reshape(1, 2 * N)])
+    for p in range(P):
+        i, j = pairs[p, 0], pairs[p, 1]
+        dv0, dv1 = B[i, 0] - B[j, 0], B[i, 1] - B[j, 1]
+        dist[p] = np.sqrt(dv0 * dv0 + dv1 * dv1)
+        y[r0 + p] = dist[p] * dist[p]
+        Jd[p, i, 0], Jd[p, i, 1] = 2 * dv0, 2 * dv1
+        Jd[p, j, 0], Jd[p, j, 1] = -2 * dv0, -2 * dv1
+        J[r0 + p] = Jd[p].ravel()
+    y[r0 + P] = z_ref - kappa * (_pairwise_sum(dist) / P) - p_z
+    Jh = np.zeros((N, 2))
+    for p in range(P):
+        Jh = Jh + Jd[p] / (2 * max(dist[p], _FLOOR))
+    J[r0 + P] = (-kappa / P * Jh).ravel()
+    r0 = len(y) - N * len(anchors)
+    for m in range(len(anchors)):
+        for i in range(N):
+            e0, e1 = B[i, 0] - anchors[m, i, 0], B[i, 1] - anchors[m, i, 1]
+            norm = np.sqrt(max(e0 * e0 + e1 * e1, _FLOOR))
+            y[r0 + m * N + i] = norm
+            J[r0 + m * N + i, 2 * i], J[r0 + m * N + i, 2 * i + 1] = e0 / norm, e1 / norm
 
 
 def _centroid_row(B: np.ndarray, p_xy: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -68,39 +116,31 @@ def _centroid_row(B: np.ndarray, p_xy: np.ndarray, eps: float) -> tuple[np.ndarr
     return np.array([e @ e]), np.tile(2 * e / (N * eps), N)[None]
 
 
-def reach_rows(pr: Problem, k: int, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The reach band at step k for bases B (N, 2): ||b_i - g_i[k]|| (<= reach_max) and
-    ||b_i - p_WO(t_k)|| (>= reach_object_distance), m; rows (2N,) and Jacobian (2N, 2N)."""
-    N = pr.N
-    J = np.zeros((2, N, N, 2))
-    rows = []
-    for m, c in enumerate((pr.g[k], pr.p[k, None, :2])):
-        d = B - c
-        n = np.sqrt(np.maximum(np.sum(d * d, axis=1), _FLOOR))
-        J[m, np.arange(N), np.arange(N)] = d / n[:, None]
-        rows.append(n)
-    return np.concatenate(rows), J.reshape(2 * N, 2 * N)
-
-
 def step_rows(pr: Problem, k: int, ses: list[SuperEllipse]):
     """Nonlinear rows of step k over b[k] (2N,): obstacles, base distances, object height, and the
     anchor: centroid (formulation `paper`) or reach band (`reach`). Returns fun(z) -> (rows, Jacobian), lb, ub."""
     N, P, prm = pr.N, len(pr.alpha), pr.params
-    c_l = np.array([se.center for se in ses]).reshape(-1, 2)
-    s_l = np.array([se.semi_axes for se in ses]).reshape(-1, 2)
+    c_l = np.array([se.center for se in ses], float).reshape(-1, 2)
+    s_l = np.array([se.semi_axes for se in ses], float).reshape(-1, 2)
     n = prm.superellipse_exponent
     p_xy = pr.c[k]
     reach = prm.formulation == "reach"
     z_rows = 1 if k < pr.K and prm.formulation == "paper" else 0  # the centroid at K is the equality line_passage:final
+    anchors = np.array([pr.g[k], np.tile(pr.p[k, :2], (N, 1))] if reach else np.zeros((0, N, 2)), float)
+    pairs = np.ascontiguousarray(pr.pairs)
+    r_centroid = N * len(ses) + P + 1
+    m_rows = r_centroid + z_rows + len(anchors) * N
+    kappa, z_ref, p_z = prm.kappa, pr.z_ref, pr.p[k, 2]
 
     def fun(z):
         B = z.reshape(N, 2)
-        parts = [_obstacle_rows(B, c_l, s_l, n), _spread_rows(pr, k, B)]
+        y, J = np.empty(m_rows), np.zeros((m_rows, 2 * N))
+        d, R, Rn, dn = _obstacle_powers(B, c_l, s_l, n)
+        _fill_rows(B, d, R, Rn, dn, s_l, pairs, kappa, z_ref, p_z, anchors, y, J)
         if z_rows:
-            parts.append(_centroid_row(B, p_xy, prm.centroid_tolerance))
-        if reach:
-            parts.append(reach_rows(pr, k, B))
-        return np.concatenate([r for r, _ in parts]), np.vstack([J for _, J in parts])
+            rc = slice(r_centroid, r_centroid + 1)
+            y[rc], J[rc] = _centroid_row(B, p_xy, prm.centroid_tolerance)
+        return y, J
 
     lb = [np.zeros(N * len(ses)), np.full(P, prm.min_base_distance**2), [-prm.height_tolerance], [-np.inf] * z_rows]
     ub = [np.full(N * len(ses), np.inf), np.full(P, np.inf), [prm.height_tolerance], [1.0] * z_rows]
@@ -110,16 +150,32 @@ def step_rows(pr: Problem, k: int, ses: list[SuperEllipse]):
     return fun, np.concatenate(lb), np.concatenate(ub)
 
 
+@njit(cache=True)
+def _pair_terms(B, pairs, alpha2, w4):
+    """(12a)'s errors e_p = ||b_i - b_j||^2 - alpha_ij^2 (P,) of bases B (N, 2) and the gradient (N, 2) of
+    w sum_p e_p^2 (w4 = 4 w), with numpy's operations in numpy's order (`_fill_rows`)."""
+    N, P = B.shape[0], pairs.shape[0]
+    e = np.empty(P)
+    grad = np.zeros((N, 2))
+    for p in range(P):
+        i, j = pairs[p, 0], pairs[p, 1]
+        dv = B[i] - B[j]
+        dist = np.sqrt(dv[0] * dv[0] + dv[1] * dv[1])
+        e[p] = dist * dist - alpha2[p]
+        g = np.zeros((N, 2))
+        g[i] = w4 * e[p] * dv
+        g[j] = -w4 * e[p] * dv
+        grad = grad + g
+    return e, grad
+
+
 def pair_cost(pr: Problem):
     """(12a) `line_passage:cost` of one step over b[k] (2N,), as a Drake cost evaluator."""
-    N, P, w = pr.N, len(pr.alpha), pr.params.pair_weight
+    N, w = pr.N, pr.params.pair_weight
+    pairs, alpha2 = np.ascontiguousarray(pr.pairs), pr.alpha**2
 
     def fun(z):
-        dv, dist = pair_vectors(z.reshape(N, 2), pr.pairs)
-        e = dist**2 - pr.alpha**2
-        g = np.zeros((P, N, 2))
-        g[np.arange(P), pr.pairs[:, 0]] = 4 * w * e[:, None] * dv
-        g[np.arange(P), pr.pairs[:, 1]] = -4 * w * e[:, None] * dv
-        return np.array([w * e @ e]), g.sum(axis=0).reshape(1, 2 * N)
+        e, grad = _pair_terms(z.reshape(N, 2), pairs, alpha2, 4 * w)
+        return np.array([w * e @ e]), grad.reshape(1, 2 * N)
 
     return drake_evaluator(fun, scalar=True)
