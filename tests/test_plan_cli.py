@@ -116,7 +116,8 @@ def check_gave_up(err: str) -> None:
 
 def check_out_of_time(err: str, budget_s: float) -> None:
     """The error of a spent time budget names the field and the budget, then what `check_gave_up` asks."""
-    assert err.startswith(f"mmtrack: error: footprint.time_budget_s: no footprint plan within {budget_s:g} s (")
+    field = "mmtrack: error: footprint.time_budget_s: "
+    assert err.startswith(f"{field}no footprint plan within {budget_s:g} s of CPU time (")
     check_gave_up(err)
 
 
@@ -147,7 +148,7 @@ def test_a_budget_spent_before_any_failure_names_the_narrowest_gap_ahead(tmp_pat
                                                     "footprint: {n_steps: 40, time_budget_s: 0.01}"))
     assert main(["plan", str(path), "--out", str(tmp_path / "plan")]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("mmtrack: error: footprint.time_budget_s: no footprint plan within 0.01 s (")
+    assert err.startswith("mmtrack: error: footprint.time_budget_s: no footprint plan within 0.01 s of CPU time (")
     assert "it ran out solving the bases at t = 0.5 s" in err and "did not pass" not in err
     gap = re.search(r"before any formulation failed; the narrowest gap on the object's path is the passage between "
                     r"'block_north' and 'block_south' \(1\.60 m wide; the team needs at least ([\d.]+) m there", err)

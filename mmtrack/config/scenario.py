@@ -303,9 +303,10 @@ class FootprintParams:
     # file through a gap); `none`: no second try. plan_summary.json names the one that planned; a re-plan of
     # the object follows the fallback's failure, as it would with the fallback formulation alone.
     fallback_formulation: Literal["paper", "reach", "none"] = "paper"
-    # Wall-clock seconds for the footprint plans and the object's re-plans together, checked between
-    # attempts and between SNOPT windows, and SNOPT's own time limit inside a window; past it, planning
-    # stops with the passage it failed at (or where it stopped and the narrowest gap ahead).
+    # CPU seconds of the planning process for the footprint plans and the object's re-plans together,
+    # checked between attempts and between SNOPT windows, and SNOPT's own time limit inside a window (CPU
+    # time too); past it, planning stops with the passage it failed at (or where it stopped and the narrowest
+    # gap ahead). CPU time, so that a world plans or fails alike on a loaded machine; idle, it is the wall clock.
     time_budget_s: float = Field(default=90.0, gt=0)
     # The reach band's warm start (mmtrack.planning.footprint.warm_start.march) walks the team into each
     # passage step by step. Where a step has no arrangement within the step bound, it re-walks from

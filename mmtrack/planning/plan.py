@@ -18,7 +18,7 @@ of a gap), so that it passes farther away (through the middle of a passage, or r
 side); at most `footprint.max_replans` times, each recorded in `replans`. Before it, the footprint
 planner tries `footprint.fallback_formulation` on the same path, and a re-plan follows the fallback's
 failure (so the default re-plans as the paper's formulation alone would). All of it within
-`footprint.time_budget_s` (wall clock, checked between attempts, MAPS^2 iterations of a re-plan, and the
+`footprint.time_budget_s` (the process's CPU time, checked between attempts, MAPS^2 iterations of a re-plan, and the
 footprint planner's march steps and windows, and SNOPT's time limit in a window): past it, the error
 names the passage (the obstacle pair, its width), the times and what was tried. The robustness reported
 is always the scenario's own phi's. A first plan whose smoothing violates phi is planned again with the
@@ -112,7 +112,7 @@ def plan_object(scenario: Scenario, seed: int | None = None, target: Formula | N
                 deadline: float | None = None) -> PlanResult:
     """MAPS^2 then smoothing for the scenario's task, or MAPS^2 for a stronger `target` (phi & ...);
     every robustness reported is phi's. Raises Maps2Error (also where MAPS^2 is still short of phi past
-    `deadline`, perf_counter s) or SmoothingError (one line)."""
+    `deadline`, process CPU time s) or SmoothingError (one line)."""
     seed = scenario.seed if seed is None else seed
     phi = task_formula(scenario)
     result = plan_maps2(phi if target is None else target, scenario, seed, deadline)
@@ -241,7 +241,7 @@ def plan_offline(scenario: Scenario, seed: int | None = None,
     raises the last FootprintInfeasible (obstacle(s), times; past the budget, the passage and what was
     tried) or SmoothingError. `progress` gets a line per re-plan."""
     seed = scenario.seed if seed is None else seed
-    started = time.perf_counter()
+    started = time.process_time()
     deadline = started + scenario.footprint.time_budget_s
     replans: list[dict] = []
     result, seed = _first_object_plan(scenario, seed, replans)
@@ -271,10 +271,10 @@ def _replanned(scenario: Scenario, result: PlanResult, failure: FootprintInfeasi
     """The object planned again by MAPS^2 for `task` (the stronger formula, its changes in words) after
     `failure` on `result`; where MAPS^2 fails, with the next seed: the plan, its seed and the formula.
     Raises `_after` once `footprint.max_replans` is spent, `_out_of_time` past the deadline
-    (`clock`: the start and the deadline, perf_counter s)."""
+    (`clock`: the start and the deadline, process CPU time s)."""
     target, change = task
     while True:
-        if time.perf_counter() > clock[1]:
+        if time.process_time() > clock[1]:
             raise _out_of_time(scenario, result, failure, replans, clock[0])
         replans.append({"strategy": "clearance", "passage": passage_at(scenario, result, failure),
                         "obstacles": list(failure.obstacles), "times_s": list(failure.times),
@@ -421,8 +421,8 @@ def _tried(scenario: Scenario, replans: list[dict]) -> str:
 def _out_of_time(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible, replans: list[dict],
                  started: float) -> FootprintInfeasible:
     """The error once `footprint.time_budget_s` is spent: the passage of the last failure `e` on the object
-    plan `plan`, the time spent (perf_counter `started`, s) and what was tried."""
-    spent = time.perf_counter() - started
+    plan `plan`, the CPU time spent (process time `started`, s) and what was tried."""
+    spent = time.process_time() - started
     if isinstance(e, FootprintTimeout) and not e.failed:
         near = f" near {', '.join(map(repr, e.obstacles))}" if e.obstacles else ""
         where = f"it ran out solving the bases at {time_span(np.array(e.times))}{near}, before any formulation failed"
@@ -431,6 +431,6 @@ def _out_of_time(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible, r
     else:
         where = f"the bases did not pass {passage_at(scenario, plan, e)}"
     return FootprintInfeasible(
-        "footprint.time_budget_s", f"no footprint plan within {scenario.footprint.time_budget_s:g} s "
+        "footprint.time_budget_s", f"no footprint plan within {scenario.footprint.time_budget_s:g} s of CPU time "
         f"({spent:.0f} s spent): {where}; tried {_tried(scenario, replans)}",
         e.obstacles, e.times, e.spans, tuple(replans))

@@ -43,7 +43,7 @@ def plan_footprints(scenario: Scenario, p_WO: PiecewisePolynomial, deadline: flo
     (`mmtrack.planning.footprint.warm_start.march`). Where `footprint.formulation` has no solution
     (unless found before solving, which holds for every formulation), `footprint.fallback_formulation`
     is tried on the same p_WO; the plan names the one that produced it (`formulation`, `fallback_reason`).
-    Past `deadline` (perf_counter, s) it stops between SNOPT windows (FootprintTimeout; spent in the
+    Past `deadline` (process CPU time, s) it stops between SNOPT windows (FootprintTimeout; spent in the
     fallback, it names where the first formulation failed).
     """
     t_start = time.perf_counter()

@@ -64,7 +64,7 @@ def _add_window_rows(prog: MathematicalProgram, pr: Problem, ks: int, ke: int, a
 def solve_window(pr: Problem, ks: int, ke: int, active: list[set[int]], b: np.ndarray,
                  th: np.ndarray, deadline: float | None = None) -> WindowSolution:
     """SNOPT on eq_passage:opt over steps ks..ke from b (K+1, N, 2) (and headings th (K+1, N) for
-    unicycles); b[ks - 1] (and b[ke + 1] if ke < K) stay as given. Past `deadline` (perf_counter, s)
+    unicycles); b[ks - 1] (and b[ke + 1] if ke < K) stay as given. Past `deadline` (process CPU time, s)
     SNOPT stops (its "Time limit", CPU seconds: one window does not overrun a time budget by minutes)."""
     N = pr.N
     n = ke - ks + 1
@@ -73,7 +73,7 @@ def solve_window(pr: Problem, ks: int, ke: int, active: list[set[int]], b: np.nd
     _add_window_rows(prog, pr, ks, ke, active, b, x)
     options = SolverOptions()
     if deadline is not None:
-        options.SetOption(SnoptSolver.id(), "Time limit", max(deadline - time.perf_counter(), 1.0))
+        options.SetOption(SnoptSolver.id(), "Time limit", max(deadline - time.process_time(), 1.0))
     if not pr.params.holonomic:
         k0, th_var = add_unicycle_rows(prog, pr, ks, ke, b, x, th)
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", pr.params.unicycle_optimality_tolerance)

@@ -1,6 +1,6 @@
 """SNOPT on every window of eq. (12), joined into one plan; obstacle rows left out as out of reach
 (`mmtrack.planning.footprint.problem.REACH_SLACK`) that the plan breaks are added and the windows
-solved again. Past a deadline (perf_counter, s) it stops between windows (`FootprintTimeout`)."""
+solved again. Past a deadline (process CPU time, s) it stops between windows (`FootprintTimeout`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -65,7 +65,7 @@ def _round(pr: Problem, active: list[set[int]], b_warm: np.ndarray, th: np.ndarr
 def solve(pr: Problem, b_warm: np.ndarray, th: np.ndarray, deadline: float | None = None) -> Solution:
     """SNOPT on every window from the warm start b_warm (K+1, N, 2), th (K+1, N); obstacle rows first
     left out as out of reach are added and the windows solved again (`_ROUNDS`); raises FootprintTimeout
-    at a window that starts past `deadline` (perf_counter, s), in a later round naming where the last
+    at a window that starts past `deadline` (process CPU time, s), in a later round naming where the last
     round's bases failed."""
     active = [set(near_obstacles(pr, k)) for k in range(pr.K + 1)]
     active[0] = set()

@@ -99,15 +99,15 @@ def _overlap(pr: Problem, obst: np.ndarray, status: str) -> FootprintInfeasible:
 
 
 def out_of_time(pr: Problem, ks: int, ke: int, deadline: float | None) -> FootprintTimeout | None:
-    """The error for steps ks..ke left unsolved if `deadline` (perf_counter, s) has passed, naming the
+    """The error for steps ks..ke left unsolved if `deadline` (process CPU time, s) has passed, naming the
     obstacles within reach there; else None."""
-    if deadline is None or time.perf_counter() <= deadline:
+    if deadline is None or time.process_time() <= deadline:
         return None
     names = tuple(dict.fromkeys(pr.ses[ell].name for k in range(ks, ke + 1) for ell in near_obstacles(pr, k)))
     near = f" near {', '.join(repr(n) for n in names)}" if names else ""
-    return FootprintTimeout("footprint.time_budget_s", f"time budget of {pr.params.time_budget_s:g} s spent "
-                            f"before the bases were solved at {time_span(pr.t[ks: ke + 1])}{near}", names,
-                            (float(pr.t[ks]), float(pr.t[ke])))
+    budget = f"time budget of {pr.params.time_budget_s:g} s of CPU time spent"
+    return FootprintTimeout("footprint.time_budget_s", f"{budget} before the bases were solved at "
+                            f"{time_span(pr.t[ks: ke + 1])}{near}", names, (float(pr.t[ks]), float(pr.t[ke])))
 
 
 def timed_out_after(failure: FootprintInfeasible, timeout: FootprintTimeout) -> FootprintTimeout:

@@ -97,7 +97,7 @@ def march(pr: Problem, b_nominal: np.ndarray, deadline: float | None = None) -> 
     has none, the targets of the steps before it are blended towards the arrangement that step
     needs on its own (`needed_arrangement`) and the march resumed from further back each time
     (`footprint.march_retries` times per step, `footprint.march_remarches` in all; then it goes on with
-    the least violating). Raises FootprintTimeout at a step reached past `deadline` (perf_counter, s)."""
+    the least violating). Raises FootprintTimeout at a step reached past `deadline` (process CPU time, s)."""
     prm = pr.params
     b, target = b_nominal.copy(), b_nominal.copy()
     tries: dict[int, int] = {}

@@ -30,7 +30,7 @@ def plan_maps2(phi: Formula, scenario: Scenario, seed: int | None = None,
     `scenario.task.max_object_speed`, horizon `scenario.task.horizon`); seeded, deterministic.
 
     Returns the best trajectory once its robustness exceeds the margin; if the budget (the
-    iterations, or the wall clock past `deadline`, perf_counter s) ends with phi still violated,
+    iterations, or the process's CPU time past `deadline`, s) ends with phi still violated,
     raises Maps2Error naming the failing conjuncts (`.best` holds the result).
     """
     planner = Planner(phi, scenario, scenario.seed if seed is None else seed)
@@ -41,7 +41,7 @@ def plan_maps2(phi: Formula, scenario: Scenario, seed: int | None = None,
 
 def _search(planner: Planner, deadline: float | None) -> tuple[Maps2Result, list[tuple[int, float]], int]:
     """The anytime loop: (the best snapshot, the (iteration, robustness) evaluations, iterations run);
-    it stops early past `deadline` (perf_counter, s)."""
+    it stops early past `deadline` (process CPU time, s)."""
     params = planner.params
     queue: deque[float] = deque()
     best = planner.snapshot(planner.robustness())
@@ -49,7 +49,7 @@ def _search(planner: Planner, deadline: float | None) -> tuple[Maps2Result, list
     it = 0
     run_best, run_best_at = best.robustness.value, 0
     for it in range(1, params.max_iterations + 1):
-        if deadline is not None and time.perf_counter() > deadline:
+        if deadline is not None and time.process_time() > deadline:
             break
         if it - run_best_at > params.restart_after:
             # Stalled (an early sample in a bad place, or a bad choice, can block the rest).
