@@ -164,7 +164,7 @@ class OnlineIK:
         q[L.base_xy] = b_ref
         q[L.yaw] = yaw_ref
         if self.problem.differential is not None:
-            q[L.joint1] -= yaw_ref - self.q_initial[L.yaw]
+            q[L.joint1] = self.problem.differential.joint1_reference(yaw_ref)
         return q
 
     def collision_active(self, x_od: np.ndarray) -> bool:
@@ -207,9 +207,12 @@ class OnlineIK:
         b_ref_prev = None if b_ref_prev is None else np.asarray(b_ref_prev, float).reshape(L.n, 2)
         lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy], b_ref_prev)
         lateral = None if diff is None else diff.bounds(lower, upper, yaw_ref, q_prev)
+        # a differential base's reference posture at the yaw it can reach in this update: its arm's joint 1 turned
+        # back as far as the base turns, not towards a heading the yaw bounds keep it from (`DifferentialBases.unwound`)
+        yaw0 = yaw_ref if diff is None else np.clip(yaw_ref, lower[L.yaw], upper[L.yaw])
         return SolveData(
             x_od=x_od,
-            origin=L.join(self.q0(b_ref, yaw_ref), x_od, rpy0),
+            origin=L.join(self.q0(b_ref, yaw0), x_od, rpy0),
             lower=lower,
             upper=upper,
             route=route or self.route,
@@ -323,7 +326,7 @@ def _yaw_reference(diff: DifferentialBases | None, yaw_ref: np.ndarray, yaw_prev
     back onto the plan's b_ref (N, 2) m from the previous target q_prev."""
     if diff is None:
         return yaw_prev + _wrap(yaw_ref - yaw_prev)
-    return yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev)
+    return diff.unwound(yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev), yaw_prev)
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

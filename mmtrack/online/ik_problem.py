@@ -257,13 +257,42 @@ class DifferentialBases:
     # refused in a row, cuts straight past obstacles) and a yaw far off its band turns into it over several updates
     base_reach: float
     yaw_reach: float
+    # rad, each arm's joint-1 range less the yaw band on either side: where the arm's joint 1, turned back against
+    # its base's turn, has to stay (`unwound`)
+    joint1_lower: np.ndarray
+    joint1_upper: np.ndarray
 
     @classmethod
-    def of(cls, scenario: Scenario, layout: DecisionLayout) -> DifferentialBases:
+    def of(cls, scenario: Scenario, layout: DecisionLayout, limits: IKLimits) -> DifferentialBases:
         p, fp = scenario.ik, scenario.footprint
         catch_up = DIFFERENTIAL_CATCH_UP / p.rate_hz
+        band = math.radians(p.yaw_band_deg)
         return cls(layout, p, min(p.max_joint_step, catch_up * fp.max_base_speed),
-                   min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)))
+                   min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)),
+                   limits.lower[layout.joint1] + band, limits.upper[layout.joint1] - band)
+
+    def unwound(self, yaw_ref: np.ndarray, yaw_prev: np.ndarray) -> np.ndarray:
+        """The headings yaw_ref (N,) rad (each within pi/2 of its previous yaw yaw_prev (N,)) turned by pi, the other
+        way round, where the reference posture's joint 1 (`joint1_reference`) would leave [`joint1_lower` + d,
+        `joint1_upper` - d] and the other way it stays within the range: a base drives backwards too, and an arm
+        whose joint 1 sits at its limit cannot keep its bearing while its base turns on (the grasp twists, the IK
+        is refused in a row). d = |yaw_ref - yaw_prev| narrows the range while a base turns away from yaw_ref, so
+        that the choice holds until the other heading is the nearer one."""
+        other = yaw_ref - np.where(yaw_ref >= yaw_prev, np.pi, -np.pi)
+        d = np.abs(yaw_ref - yaw_prev)
+
+        def inside(yaw: np.ndarray, margin: np.ndarray | float) -> np.ndarray:
+            j1 = self.joint1_reference(yaw)
+            return (j1 >= self.joint1_lower + margin) & (j1 <= self.joint1_upper - margin)
+
+        return np.where(~inside(yaw_ref, d) & inside(other, 0.0), other, yaw_ref)
+
+    def joint1_reference(self, yaw: np.ndarray) -> np.ndarray:
+        """Each arm's joint 1 (N,) rad of the reference posture at base yaws `yaw` (N,) rad: its initial joint 1
+        turned back against its base's turn from the initial yaw (`OnlineIK.q0`)."""
+        L = self.layout
+        q = L.q_default[L.q_robots]
+        return q[L.joint1] - (yaw - q[L.yaw])
 
     def steered(self, yaw_ref: np.ndarray, q_prev: np.ndarray, b_ref: np.ndarray) -> np.ndarray:
         """The plan's headings yaw_ref (N,) rad (its directions of motion) turned to take the previous target's bases
@@ -350,7 +379,7 @@ class IKProblem:
         limits = IKLimits.of(scenario, team, L)
         n_reg = len(L.posture)
         posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
-        differential = DifferentialBases.of(scenario, L) if scenario.team.base.drive == "differential" else None
+        differential = DifferentialBases.of(scenario, L, limits) if scenario.team.base.drive == "differential" else None
         return cls(ik_team, L, grasp, routes, limits, posture, p, differential)
 
     def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray,
