@@ -164,7 +164,7 @@ class OnlineIK:
         q[L.base_xy] = b_ref
         q[L.yaw] = yaw_ref
         if self.problem.differential is not None:
-            q[L.joint1] = self.problem.differential.joint1_reference(yaw_ref)
+            q[L.joint1] -= yaw_ref - self.q_initial[L.yaw]
         return q
 
     def collision_active(self, x_od: np.ndarray) -> bool:
@@ -326,7 +326,7 @@ def _yaw_reference(diff: DifferentialBases | None, yaw_ref: np.ndarray, yaw_prev
     back onto the plan's b_ref (N, 2) m from the previous target q_prev."""
     if diff is None:
         return yaw_prev + _wrap(yaw_ref - yaw_prev)
-    return diff.unwound(yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev), yaw_prev)
+    return diff.unwound(yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev), q_prev)
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

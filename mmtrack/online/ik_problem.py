@@ -271,28 +271,25 @@ class DifferentialBases:
                    min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)),
                    limits.lower[layout.joint1] + band, limits.upper[layout.joint1] - band)
 
-    def unwound(self, yaw_ref: np.ndarray, yaw_prev: np.ndarray) -> np.ndarray:
-        """The headings yaw_ref (N,) rad (each within pi/2 of its previous yaw yaw_prev (N,)) turned by pi, the other
-        way round, where the reference posture's joint 1 (`joint1_reference`) would leave [`joint1_lower` + d,
-        `joint1_upper` - d] and the other way it stays within the range: a base drives backwards too, and an arm
-        whose joint 1 sits at its limit cannot keep its bearing while its base turns on (the grasp twists, the IK
-        is refused in a row). d = |yaw_ref - yaw_prev| narrows the range while a base turns away from yaw_ref, so
-        that the choice holds until the other heading is the nearer one."""
-        other = yaw_ref - np.where(yaw_ref >= yaw_prev, np.pi, -np.pi)
-        d = np.abs(yaw_ref - yaw_prev)
+    def unwound(self, yaw_ref: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+        """The headings yaw_ref (N,) rad (each within pi/2 of the previous target's yaw, q_prev (nr,)) where the turn to
+        them keeps the arm's joint 1, turned back against it, within [`joint1_lower`, `joint1_upper`]; elsewhere the
+        one of yaw_ref + k pi (k = +-1, +-2) nearest the previous yaw that keeps it a yaw band further inside (the
+        margin holds the choice while the base turns to it), if any: a base drives backwards too, and an arm whose
+        joint 1 sits at its limit cannot keep its bearing while its base turns on (the grasp twists, the IK is
+        refused in a row)."""
+        L = self.layout
+        yaw_prev, j1_prev = q_prev[L.yaw], q_prev[L.joint1]
+        band = math.radians(self.params.yaw_band_deg)
 
-        def inside(yaw: np.ndarray, margin: np.ndarray | float) -> np.ndarray:
-            j1 = self.joint1_reference(yaw)
+        def inside(yaw: np.ndarray, margin: float) -> np.ndarray:
+            j1 = j1_prev - (yaw - yaw_prev)
             return (j1 >= self.joint1_lower + margin) & (j1 <= self.joint1_upper - margin)
 
-        return np.where(~inside(yaw_ref, d) & inside(other, 0.0), other, yaw_ref)
-
-    def joint1_reference(self, yaw: np.ndarray) -> np.ndarray:
-        """Each arm's joint 1 (N,) rad of the reference posture at base yaws `yaw` (N,) rad: its initial joint 1
-        turned back against its base's turn from the initial yaw (`OnlineIK.q0`)."""
-        L = self.layout
-        q = L.q_default[L.q_robots]
-        return q[L.joint1] - (yaw - q[L.yaw])
+        other = yaw_ref + np.pi * np.array([-1.0, 1.0, -2.0, 2.0])[:, None]  # (4, N)
+        turn = np.where(inside(other, band), np.abs(other - yaw_prev), np.inf)
+        best = other[np.argmin(turn, axis=0), np.arange(L.n)]
+        return np.where(inside(yaw_ref, 0.0) | np.isinf(turn.min(axis=0)), yaw_ref, best)
 
     def steered(self, yaw_ref: np.ndarray, q_prev: np.ndarray, b_ref: np.ndarray) -> np.ndarray:
         """The plan's headings yaw_ref (N,) rad (its directions of motion) turned to take the previous target's bases
