@@ -3,10 +3,9 @@
 # the footprint plans unicycles (footprint.holonomic false, derived from team.base.drive) and the IK keeps
 # each base's steps along its heading (ik.lateral_band, ik.yaw_band_deg, steered back onto the plan by
 # ik.steer_lookahead, ik.steer_max_deg).
-# Today this run still FAILS (docs/physics.md, "The differential base"; commit 81a5770): it plans (the unicycle
-# footprint, 35-41 s loaded), touches no obstacle and meets every waypoint up to t = 201 s, but where the plan
-# turns the team round at (-7, -1) the IK falls behind: the object misses F[220,230] and a base slips 6.5 cm
-# within 1 s (bound 5 cm). It is shipped as the case to make work, not as a result.
+# Today this run succeeds (docs/physics.md, "The differential base"; code of commit 6b1c1a4): robustness 0.166,
+# no contact, the largest 1 s sideways drift of a base 4.5 cm (bound 5 cm); the margins are thin (nearest obstacle
+# 6 mm). Each base turns the other way round where its arm's joint 1 would wind up to its limit (ik, unwinding).
 #
 # Format (every scenario file): lengths m, masses kg, times s, angles deg (fields *_deg).
 # Unknown keys are errors; omitted optional sections take the defaults documented in

@@ -146,6 +146,32 @@ def test_the_ik_keeps_differential_bases_on_their_headings(differential):
     assert np.linalg.norm(b[-1] - b[0], axis=1).min() > 0.3  # and the bases did drive
 
 
+def test_the_ik_turns_a_differential_base_the_other_way_round_before_its_arm_winds_up(differential):
+    """The plan turns every base round in place by 360 deg, more than an arm's joint 1 (turned back against its
+    base's turn, so that the arm keeps its bearing) can take: each base turns the other way round (it drives
+    backwards too) before its joint 1 reaches its limit, and no update is refused."""
+    refs = straight_references(differential, x_end=-1.5)
+    n_turn, n_hold, rate = 40, 15, math.radians(9.0)  # rad per update (90 deg/s), within the IK's yaw reach
+    spin = -rate * np.minimum(np.arange(n_turn + n_hold), n_turn)[:, None]
+    n = len(spin)
+    refs = PlanSamples(0.1 * np.arange(n), np.repeat(refs.p_WO[:1], n, 0), np.repeat(refs.b[:1], n, 0),
+                       refs.yaw[0] + spin)
+    q0 = initial_configuration(differential, refs.yaw[0])
+    ik = OnlineIK(differential, q0)
+    L, lower, upper = ik.layout, ik.limits.lower, ik.limits.upper
+    assert np.all(q0[L.joint1] + n_turn * rate > upper[L.joint1])  # joint 1 turned back all the way: past its limit
+    records = run_references(ik, refs, q_start=q0)
+    assert all(r.success for r in records), [r.reason for r in records]
+    assert max(r.object_error for r in records) < 0.01
+    q = np.array([r.q_des for r in records])
+    band = math.radians(differential.ik.yaw_band_deg)
+    assert np.all(q[:, L.joint1] <= upper[L.joint1] - band + 1e-6)
+    assert np.all(q[:, L.joint1] >= lower[L.joint1] + band - 1e-6)
+    off = (q[-1, L.yaw] - refs.yaw[-1] + math.pi / 2) % math.pi - math.pi / 2  # the heading's line, either way
+    assert np.abs(off).max() <= band
+    assert np.all(np.ptp(q[:, L.yaw], axis=0) < n_turn * rate - math.pi / 2)  # a base turned back on the way
+
+
 @pytest.mark.slow
 def test_a_closed_loop_on_quick_with_differential_bases_succeeds_within_its_slip(data, tmp_path):
     """The IK keeps the bases 10 cm from the obstacles (collision_d_safe, 5 cm by default), as
