@@ -323,7 +323,8 @@ def _yaw_reference(diff: DifferentialBases | None, yaw_ref: np.ndarray, yaw_prev
                    b_ref: np.ndarray) -> np.ndarray:
     """Any footprint source's yaw reference (N,) rad on the branch nearest the previous yaw yaw_prev (a differential
     base's heading either way along it: it drives backwards too), a differential base's `DifferentialBases.steered`
-    back onto the plan's b_ref (N, 2) m from the previous target q_prev."""
+    back onto the plan's b_ref (N, 2) m from the previous target q_prev, and `DifferentialBases.unwound` where the
+    turn would wind its arm's joint 1 up to its limit."""
     if diff is None:
         return yaw_prev + _wrap(yaw_ref - yaw_prev)
     return diff.unwound(yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev), q_prev)

@@ -32,8 +32,9 @@ come from `mmtrack.online.collision` by either route.
 Differential bases (`team.base.drive`): each base moves between consecutive targets along its heading, the
 unicycle footprint's row in the IK: |n(psi_i) . (b_i - b_i,prev)| <= `lateral_band` (m per update, n the
 lateral unit vector at the mid-step heading psi_i = (yaw_i,prev + yaw_i) / 2), and the yaw bounded to
-`yaw_band_deg` around the plan's heading (`DifferentialBases`); the reference posture
-q0 turns each arm's joint 1 against its base's turn (`OnlineIK.q0`).
+`yaw_band_deg` around the plan's heading, or around the opposite heading where the turn would wind the arm's joint 1
+up to its limit (`DifferentialBases`); the reference posture q0 turns each arm's joint 1 against its base's turn
+(`OnlineIK.q0`).
 """
 from __future__ import annotations
 
