@@ -207,9 +207,12 @@ class OnlineIK:
         b_ref_prev = None if b_ref_prev is None else np.asarray(b_ref_prev, float).reshape(L.n, 2)
         lower, upper = self.problem.bounds(b_ref, q_prev[L.base_xy], b_ref_prev)
         lateral = None if diff is None else diff.bounds(lower, upper, yaw_ref, q_prev)
+        # a differential base's reference posture at the yaw it can reach in this update: its arm's joint 1 turned
+        # back as far as the base turns, not towards a heading the yaw bounds keep it from (`DifferentialBases.unwound`)
+        yaw0 = yaw_ref if diff is None else np.clip(yaw_ref, lower[L.yaw], upper[L.yaw])
         return SolveData(
             x_od=x_od,
-            origin=L.join(self.q0(b_ref, yaw_ref), x_od, rpy0),
+            origin=L.join(self.q0(b_ref, yaw0), x_od, rpy0),
             lower=lower,
             upper=upper,
             route=route or self.route,
@@ -320,10 +323,11 @@ def _yaw_reference(diff: DifferentialBases | None, yaw_ref: np.ndarray, yaw_prev
                    b_ref: np.ndarray) -> np.ndarray:
     """Any footprint source's yaw reference (N,) rad on the branch nearest the previous yaw yaw_prev (a differential
     base's heading either way along it: it drives backwards too), a differential base's `DifferentialBases.steered`
-    back onto the plan's b_ref (N, 2) m from the previous target q_prev."""
+    back onto the plan's b_ref (N, 2) m from the previous target q_prev, and `DifferentialBases.unwound` where the
+    turn would wind its arm's joint 1 up to its limit."""
     if diff is None:
         return yaw_prev + _wrap(yaw_ref - yaw_prev)
-    return yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev)
+    return diff.unwound(yaw_prev + _wrap_half(diff.steered(yaw_ref, q_prev, b_ref) - yaw_prev), q_prev)
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

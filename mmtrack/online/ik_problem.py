@@ -32,8 +32,9 @@ come from `mmtrack.online.collision` by either route.
 Differential bases (`team.base.drive`): each base moves between consecutive targets along its heading, the
 unicycle footprint's row in the IK: |n(psi_i) . (b_i - b_i,prev)| <= `lateral_band` (m per update, n the
 lateral unit vector at the mid-step heading psi_i = (yaw_i,prev + yaw_i) / 2), and the yaw bounded to
-`yaw_band_deg` around the plan's heading (`DifferentialBases`); the reference posture
-q0 turns each arm's joint 1 against its base's turn (`OnlineIK.q0`).
+`yaw_band_deg` around the plan's heading, or around the opposite heading where the turn would wind the arm's joint 1
+up to its limit (`DifferentialBases`); the reference posture q0 turns each arm's joint 1 against its base's turn
+(`OnlineIK.q0`).
 """
 from __future__ import annotations
 
@@ -257,13 +258,39 @@ class DifferentialBases:
     # refused in a row, cuts straight past obstacles) and a yaw far off its band turns into it over several updates
     base_reach: float
     yaw_reach: float
+    # rad, each arm's joint-1 range less the yaw band on either side: where the arm's joint 1, turned back against
+    # its base's turn, has to stay (`unwound`)
+    joint1_lower: np.ndarray
+    joint1_upper: np.ndarray
 
     @classmethod
-    def of(cls, scenario: Scenario, layout: DecisionLayout) -> DifferentialBases:
+    def of(cls, scenario: Scenario, layout: DecisionLayout, limits: IKLimits) -> DifferentialBases:
         p, fp = scenario.ik, scenario.footprint
         catch_up = DIFFERENTIAL_CATCH_UP / p.rate_hz
+        band = math.radians(p.yaw_band_deg)
         return cls(layout, p, min(p.max_joint_step, catch_up * fp.max_base_speed),
-                   min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)))
+                   min(p.max_joint_step, catch_up * math.radians(fp.max_yaw_rate_deg)),
+                   limits.lower[layout.joint1] + band, limits.upper[layout.joint1] - band)
+
+    def unwound(self, yaw_ref: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+        """The headings yaw_ref (N,) rad (each within pi/2 of the previous target's yaw, q_prev (nr,)) where the turn to
+        them keeps the arm's joint 1, turned back against it, within [`joint1_lower`, `joint1_upper`]; elsewhere the
+        one of yaw_ref + k pi (k = +-1, +-2) nearest the previous yaw that keeps it a yaw band further inside (the
+        margin holds the choice while the base turns to it), if any: a base drives backwards too, and an arm whose
+        joint 1 sits at its limit cannot keep its bearing while its base turns on (the grasp twists, the IK is
+        refused in a row)."""
+        L = self.layout
+        yaw_prev, j1_prev = q_prev[L.yaw], q_prev[L.joint1]
+        band = math.radians(self.params.yaw_band_deg)
+
+        def inside(yaw: np.ndarray, margin: float) -> np.ndarray:
+            j1 = j1_prev - (yaw - yaw_prev)
+            return (j1 >= self.joint1_lower + margin) & (j1 <= self.joint1_upper - margin)
+
+        other = yaw_ref + np.pi * np.array([-1.0, 1.0, -2.0, 2.0])[:, None]  # (4, N)
+        turn = np.where(inside(other, band), np.abs(other - yaw_prev), np.inf)
+        best = other[np.argmin(turn, axis=0), np.arange(L.n)]
+        return np.where(inside(yaw_ref, 0.0) | np.isinf(turn.min(axis=0)), yaw_ref, best)
 
     def steered(self, yaw_ref: np.ndarray, q_prev: np.ndarray, b_ref: np.ndarray) -> np.ndarray:
         """The plan's headings yaw_ref (N,) rad (its directions of motion) turned to take the previous target's bases
@@ -350,7 +377,7 @@ class IKProblem:
         limits = IKLimits.of(scenario, team, L)
         n_reg = len(L.posture)
         posture = QuadraticCost(2 * p.posture_weight * np.eye(n_reg), np.zeros(n_reg), 0.0, is_convex=True)
-        differential = DifferentialBases.of(scenario, L) if scenario.team.base.drive == "differential" else None
+        differential = DifferentialBases.of(scenario, L, limits) if scenario.team.base.drive == "differential" else None
         return cls(ik_team, L, grasp, routes, limits, posture, p, differential)
 
     def bounds(self, b_ref: np.ndarray, b_prev: np.ndarray,
