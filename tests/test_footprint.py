@@ -29,7 +29,7 @@ from mmtrack.planning.footprint import (
 )
 from mmtrack.planning.footprint.problem import build_problem
 from mmtrack.planning.footprint.rows import pair_cost, step_rows
-from mmtrack.planning.footprint.windows import split_run
+from mmtrack.planning.footprint.windows import split_run, window_steps
 from mmtrack.planning.plan import plan_object, plan_offline
 from mmtrack.studies.worlds import generate_world
 from mmtrack.task.spec import task_formula
@@ -582,6 +582,22 @@ def test_a_long_run_of_steps_is_solved_in_windows():
     assert max(e - s_ + 1 for s_, e in windows) <= s.footprint.max_window_steps
     assert any(b[0] == a[1] + 2 for a, b in zip(windows, windows[1:]))  # a run was cut
     check_plan(s, p_WO, plan)
+
+
+@pytest.mark.slow
+def test_five_robots_get_windows_of_a_team_of_fours_variables():
+    """gen-s0-n5-k2-sequence: five robots' windows are at most max_window_steps 4 / 5 = 48 steps (as many
+    variables as four robots' 60); in windows of 60 steps SNOPT took 118 s, in these under 30 s
+    (benchmarks/world_suite.py times it)."""
+    s = scenario_from_dict(generate_world(0, 5, 2, "sequence"))
+    p_WO = plan_object(s).object_trajectory
+    plan = plan_on_knots(s, p_WO, s.footprint.n_steps)
+    assert window_steps(build_problem(s, p_WO, s.footprint.n_steps)) == s.footprint.max_window_steps * 4 // 5 == 48
+    windows = plan.report.windows
+    assert max(e - s_ + 1 for s_, e in windows) <= 48 < s.footprint.n_steps and len(windows) >= 2
+    r = plan.report  # recomputed from the plan's arrays (check_plan's final centroid is the ring's)
+    assert r.solver_status.endswith("all optimal") and r.min_superellipse_margin >= -1e-6
+    assert r.min_base_distance_m >= s.footprint.min_base_distance - 1e-6 and r.max_base_step_m <= r.step_bound_m + 1e-6
 
 
 @pytest.mark.slow

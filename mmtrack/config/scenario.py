@@ -320,7 +320,8 @@ class FootprintParams:
     march_starts: int = Field(default=40, ge=0)
     # Steps per SNOPT window (a count; mmtrack.planning.footprint.windows): a longer run of steps near
     # obstacles is cut at steps whose warm start keeps every row. SNOPT's time grows fast with a window's
-    # length (a four-passage world's 295-step run: 460 s as one window, 28 s in five).
+    # length (a four-passage world's 295-step run: 460 s as one window, 28 s in five). For a team of N > 4
+    # robots, max_window_steps 4 / N: no more variables a window than a team of four's.
     max_window_steps: int = Field(default=60, ge=2)
 
 

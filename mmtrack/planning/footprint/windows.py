@@ -1,11 +1,13 @@
-"""The runs of steps SNOPT solves, and their cuts into windows of at most `max_window_steps`.
+"""The runs of steps SNOPT solves, and their cuts into windows of at most `window_steps` steps.
 
 In free space the nominal formation is optimal (zero cost, nothing active), so SNOPT solves only the
 runs of steps near obstacles (padded by the steps a base needs to cross the formation), each with its
 neighbouring steps fixed: one SNOPT problem over all K steps spends its time on the ~6 K free
 directions (measured, paper scenario K = 250: 530 s as one problem, 9 s in windows). A run longer
 than `footprint.max_window_steps` is cut at steps whose warm start keeps every row, held fixed
-between its windows (a four-passage world's 295-step run: 460 s as one window, 28 s in five).
+between its windows (a four-passage world's 295-step run: 460 s as one window, 28 s in five). A team
+of more than four gets windows shorter in proportion (`window_steps`), no more variables than a team of
+four's (five robots, gen-s0-n5-k2-sequence: 118 s in windows of 60 steps, 18 s in windows of 48).
 Unicycles the same, their warm start a unicycle plan (`mmtrack.planning.footprint.unicycle`).
 """
 from __future__ import annotations
@@ -39,7 +41,18 @@ def windows(pr: Problem, active: list[set[int]], b_warm: np.ndarray, th_warm: np
     kept = knot <= TOL
     kept[1:] &= move <= TOL
     kept[:-1] &= move <= TOL
-    return [piece for run in _runs(grown) for piece in split_run(run, kept, pr.params.max_window_steps)]
+    return [piece for run in _runs(grown) for piece in split_run(run, kept, window_steps(pr))]
+
+
+# The team size `footprint.max_window_steps` is set for: a larger team's windows hold as many variables.
+_WINDOW_TEAM = 4
+
+
+def window_steps(pr: Problem) -> int:
+    """Steps per SNOPT window: `footprint.max_window_steps`, for N > 4 robots cut to max_window_steps 4 / N (2N
+    variables a step; SNOPT's time grows faster than the variables)."""
+    steps = pr.params.max_window_steps
+    return steps if pr.N <= _WINDOW_TEAM else max(2, steps * _WINDOW_TEAM // pr.N)
 
 
 def _runs(grown: np.ndarray) -> list[tuple[int, int]]:
