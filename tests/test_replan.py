@@ -156,6 +156,22 @@ def test_each_adjustment_is_recorded_printed_and_named_in_the_error(tmp_path, ca
     assert not (tmp_path / "plan").exists()
 
 
+def test_an_offset_rescues_a_gap_the_reach_band_alone_does_not_pass():
+    """A 1.4 m gap, the reach formulation alone (no fallback): along the first object plan the bases overlap
+    block_north; the informed offset moves the object away from it across the passage and the bases pass,
+    with no re-plan of the object by MAPS^2 (`max_replans` 0: an adjustment is not counted). Without the
+    strategies the same world fails there."""
+    s = gap(1.4, 20, fallback_formulation="none", max_replans=0)
+    plan = plan_offline(s)
+    (replan,) = plan.replans
+    assert replan["strategy"] == "offset" and replan["obstacles"] == ["block_north"]
+    assert "the bases still overlap the super-ellipse of 'block_north'" in replan["reason"]
+    assert "along [0.00, -1.00]" in replan["change"][0]  # south, away from block_north
+    assert plan.object.robustness.value > 0 and plan.footprint.formulation == "reach"
+    with pytest.raises(FootprintInfeasible, match="overlap the super-ellipse of 'block_north'"):
+        plan_offline(gap(1.4, 20, fallback_formulation="none", max_replans=0, replan_strategies=[]))
+
+
 def test_a_world_that_plans_first_time_has_no_replans():
     s = gap(1.6, 30)
     summary = json.loads(json.dumps(plan_offline(s).summary()))
