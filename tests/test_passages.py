@@ -66,3 +66,10 @@ def test_passage_between_two_walls_of_a_world():
     p = Passage.between(b, a, 1.2)
     assert p.upper[:, 1].min() == pytest.approx(0.0, abs=1e-12)
     assert p.stations().max() - p.stations().min() == pytest.approx(1.0)
+
+
+def test_touching_footprints_are_no_passage():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match="w: the footprints touch or overlap, no passage between them"):
+        Passage.between(square, square + [1.0, 0.0], 1.0, "w")
+    assert np.isfinite(Passage.between(square, square + [0.0, 1.5], 1.0).yaw_WP)  # 0.5 m apart: a passage

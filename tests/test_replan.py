@@ -15,9 +15,10 @@ import yaml
 from mmtrack.app.cli import main
 from mmtrack.config.scenario import scenario_from_dict
 from mmtrack.planning.footprint import FootprintInfeasible
-from mmtrack.planning.plan import plan_object, plan_offline
+from mmtrack.planning.plan import passage_at, passage_pair, plan_object, plan_offline
 from mmtrack.planning.replan import CATCH_UP_PACE, SLOW_PACE, adjust, strategy_order
 from mmtrack.planning.smoothing import sample_trajectory
+from mmtrack.studies.worlds import generate_world
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 
@@ -170,6 +171,17 @@ def test_an_offset_rescues_a_gap_the_reach_band_alone_does_not_pass():
     assert plan.object.robustness.value > 0 and plan.footprint.formulation == "reach"
     with pytest.raises(FootprintInfeasible, match="overlap the super-ellipse of 'block_north'"):
         plan_offline(gap(1.4, 20, fallback_formulation="none", max_replans=0, replan_strategies=[]))
+
+
+def test_the_passage_of_a_failure_is_never_two_touching_pieces_of_one_wall():
+    """gen-s41-n2-k3-mixed: the bases failed at 'b3_wall_lower2', which touches 'b3_wall_lower1' (one wall in
+    pieces); the passage named is across a gap (between touching pieces the words' static bound would have
+    no direction: Drake stopped on a NaN yaw)."""
+    s = scenario_from_dict(generate_world(41, 2, 3, "mixed"))
+    plan = plan_object(s)
+    pair = passage_pair(s, plan, failure(("b3_wall_lower2",), 90.0, 98.0))
+    assert pair[0] == "b3_wall_lower2" and pair[1] != "b3_wall_lower1"
+    assert "the passage between 'b3_" in passage_at(s, plan, failure(("b3_wall_lower2",), 90.0, 98.0))
 
 
 def test_a_world_that_plans_first_time_has_no_replans():

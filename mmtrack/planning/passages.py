@@ -133,6 +133,8 @@ class Passage:
         """The passage between two disjoint convex footprints (M, 2) in the world (m), P's y from a to b."""
         qa, qb = closest_points(footprint_a, footprint_b)
         gap = float(np.linalg.norm(qb - qa))
+        if gap <= 0.0:
+            raise ValueError(f"{name}: the footprints touch or overlap, no passage between them")
         e_y = (qb - qa) / gap
         e_x = np.array([e_y[1], -e_y[0]])
         R_PW = np.stack([e_x, e_y])

@@ -67,6 +67,7 @@ from mmtrack.task.spec import task_formula
 from mmtrack.task.stl import Always, And, DenseRobustness, Formula, dense_robustness
 
 CSV_RATE_HZ = 10.0  # Hz, the rate of object_trajectory.csv (the IK rate of the paper)
+_TOUCHING = 1e-6  # m: two footprints this close touch (the pieces of one wall), no passage between them
 
 
 @dataclass(frozen=True)
@@ -357,9 +358,12 @@ def _after(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible, replans
 
 def passage_pair(scenario: Scenario, plan: PlanResult, e: FootprintInfeasible) -> tuple[str, ...]:
     """The obstacles of the passage where `e` failed: its first obstacle and the one the object on `plan`
-    passes as closely over that span (the other side of the gap), if any."""
+    passes as closely over that span (the other side of the gap), if any; an obstacle touching the first
+    (another piece of the same wall) leaves no gap between them and is not one."""
     name, t1, t2 = e.spans[0]
-    others = [o for o in scenario.obstacles if o.name != name]
+    failed = next(o for o in scenario.obstacles if o.name == name)
+    others = [o for o in scenario.obstacles if o.name != name
+              and np.linalg.norm(np.subtract(*closest_points(failed.footprint, o.footprint))) > _TOUCHING]
     if not others:
         return (name,)
     p = sample_trajectory(plan.object_trajectory, np.linspace(t1, t2, 101))
