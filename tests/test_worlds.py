@@ -343,8 +343,9 @@ def test_six_robots_at_the_edge_get_the_rows_corridor(tmp_path, capsys):
         assert 1.1 - 0.01 <= base_corridor(ses, (x.min(), x.max()), y_pass) <= 1.1 + 0.02
 
 
-def test_a_six_robot_world_plans():
-    s = build_world(0, 6, 1, "sequence").to_scenario()
+@pytest.mark.parametrize("n", [5, 6])
+def test_a_five_or_six_robot_world_plans(n):
+    s = build_world(0, n, 1, "sequence").to_scenario()
     plan = plan_offline(s)
     summary = plan.summary()
     assert summary["stl_robustness_plan"] > 0 and summary["min_superellipse_margin"] >= -FEASIBILITY_TOL
@@ -353,13 +354,15 @@ def test_a_six_robot_world_plans():
 
 
 @pytest.mark.slow
-def test_a_six_robot_world_runs_in_closed_loop(tmp_path):
-    """gen-s0-n6-k1-sequence whole (38 s of task, ~70 s on a loaded 2-core machine): the beam through the passage."""
-    s = build_world(0, 6, 1, "sequence").to_scenario()
+@pytest.mark.parametrize("n", [5, 6])
+def test_a_five_or_six_robot_world_runs_in_closed_loop(tmp_path, n):
+    """gen-s0-n5|6-k1-sequence whole (about 40 s of task, ~70 s on a loaded 2-core machine): the beam through
+    the passage."""
+    s = build_world(0, n, 1, "sequence").to_scenario()
     outcome = run_job(s, tmp_path / "run", use_meshcat=False, show_progress=False)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert outcome.exit_code == 0 and summary["success"], summary["failure_reasons"]
-    assert summary["n_robots"] == 6 and summary["contacts"]["count"] == 0 and summary["stl_verdict"] == "satisfied"
+    assert summary["n_robots"] == n and summary["contacts"]["count"] == 0 and summary["stl_verdict"] == "satisfied"
     assert summary["min_obstacle_distance_m"] > 0.05
     (crossed,) = summary["passages"]
     assert crossed["width_m"] == pytest.approx(passage(barriers(s)[0])[0], abs=0.01)
