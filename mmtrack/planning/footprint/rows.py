@@ -86,20 +86,19 @@ def _fill_rows(B, d, R, Rn, dn, semi_axes, pairs, kappa, z_ref, p_z, anchors, y,
                 J[i * L + m, 2 * i + c] = Rn[i, m, 0] * dn[i, m, c] * np.sign(d[i, m, c]) / semi_axes[m, c]
     r0 = N * L
     dist = np.empty(P)
-    Jd = np.zeros((P, N, 2))
+    Jh = np.zeros(2 * N)  # sum_p (d dist_p^2 / db) / (2 dist_p), the pairs in order
     for p in range(P):
         i, j = pairs[p, 0], pairs[p, 1]
         dv0, dv1 = B[i, 0] - B[j, 0], B[i, 1] - B[j, 1]
         dist[p] = np.sqrt(dv0 * dv0 + dv1 * dv1)
         y[r0 + p] = dist[p] * dist[p]
-        Jd[p, i, 0], Jd[p, i, 1] = 2 * dv0, 2 * dv1
-        Jd[p, j, 0], Jd[p, j, 1] = -2 * dv0, -2 * dv1
-        J[r0 + p] = Jd[p].ravel()
+        den = 2 * max(dist[p], _FLOOR)
+        for c, dv in enumerate((dv0, dv1)):
+            J[r0 + p, 2 * i + c], J[r0 + p, 2 * j + c] = 2 * dv, -2 * dv
+            Jh[2 * i + c] += 2 * dv / den
+            Jh[2 * j + c] += -2 * dv / den
     y[r0 + P] = z_ref - kappa * (_pairwise_sum(dist) / P) - p_z
-    Jh = np.zeros((N, 2))
-    for p in range(P):
-        Jh = Jh + Jd[p] / (2 * max(dist[p], _FLOOR))
-    J[r0 + P] = (-kappa / P * Jh).ravel()
+    J[r0 + P] = -kappa / P * Jh
     r0 = len(y) - N * len(anchors)
     for m in range(len(anchors)):
         for i in range(N):
@@ -162,10 +161,8 @@ def _pair_terms(B, pairs, alpha2, w4):
         dv = B[i] - B[j]
         dist = np.sqrt(dv[0] * dv[0] + dv[1] * dv[1])
         e[p] = dist * dist - alpha2[p]
-        g = np.zeros((N, 2))
-        g[i] = w4 * e[p] * dv
-        g[j] = -w4 * e[p] * dv
-        grad = grad + g
+        grad[i] += w4 * e[p] * dv
+        grad[j] += -w4 * e[p] * dv
     return e, grad
 
 
