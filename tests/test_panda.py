@@ -98,7 +98,7 @@ def test_collision_variants(collision):
 def test_spheres_cover_their_boxes():
     rng = np.random.default_rng(1)
     for name, box in panda.link_boxes().items():
-        spheres = panda.box_spheres(box)
+        spheres = urdf_arm.box_spheres(box)
         pts = np.array(box.p_LC) + (rng.uniform(-0.5, 0.5, (2000, 3)) * np.array(box.size))
         covered = np.zeros(len(pts), bool)
         for c, r in spheres:

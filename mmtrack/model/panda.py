@@ -18,7 +18,7 @@ import numpy as np
 
 from mmtrack.model import urdf_arm
 from mmtrack.model.arm_model import ArmModel, Collision, JointLimits, Visual
-from mmtrack.model.urdf_arm import LinkBox, box_spheres  # noqa: F401 (box_spheres: the Panda's sphere sets)
+from mmtrack.model.urdf_arm import LinkBox
 
 HAND_BODY = "panda_hand"
 # Panda TCP: 0.1034 m along the hand's z-axis (franka_description's panda_hand_tcp).
