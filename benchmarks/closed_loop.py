@@ -25,15 +25,18 @@ DATA = Path(__file__).resolve().parent.parent / "data"
 
 
 def measure(scenario, until: float | None, workers: int, verdict: bool = False) -> dict:
-    """One planned and simulated run's speed figures; `verdict`: also judged (`success`, `failure_reasons`
-    as in summary.json; the judge's time is not in `wall_s`)."""
+    """One planned and simulated run's figures: its planning times (`maps2_time_s`, `footprint_time_s`) and
+    speed; `verdict`: also judged (`success`, `failure_reasons` as in summary.json; the judge's time is not
+    in `wall_s`)."""
     plan = plan_offline(scenario)
-    result = simulate_closed_loop(scenario, plan.samples(), until=until, workers=workers)
+    samples = plan.samples()
+    result = simulate_closed_loop(scenario, samples, until=until, workers=workers)
     ms = 1000 * np.array([s.record.wall_time for s in result.ik_steps if s.k > 0])
-    judged = {}
+    summary = plan.summary()
+    judged = {"maps2_time_s": summary["maps2_time_s"], "footprint_time_s": summary["footprint_time_s"]}
     if verdict:
-        ok, why = judge.is_success(judge.judge(scenario, plan.samples(), result).execution)
-        judged = {"success": ok, "failure_reasons": why}
+        ok, why = judge.is_success(judge.judge(scenario, samples, result).execution)
+        judged |= {"success": ok, "failure_reasons": why}
     return judged | {
         "sim_s": result.sim_time_s,
         "wall_s": result.wall_time_s,

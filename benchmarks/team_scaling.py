@@ -23,7 +23,6 @@ from pathlib import Path
 from closed_loop import measure
 
 from mmtrack.config.scenario import read_yaml, scenario_from_dict, set_path
-from mmtrack.planning.plan import plan_offline
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 CASES = [("quick", "ring", n) for n in (2, 3, 4)] + [("beam", "rows", n) for n in (4, 5, 6)]
@@ -43,12 +42,6 @@ def scenario(world: str, n: int, drive: str | None, arms: str = "panda"):
     if drive is not None:
         set_path(data, "team.base.drive", drive)
     return scenario_from_dict(data, source=f"{world} N={n}")
-
-
-def planning_times(s) -> tuple[float, float]:
-    """MAPS² and footprint wall times (s) of one offline plan."""
-    summary = plan_offline(s).summary()
-    return summary["maps2_time_s"], summary["footprint_time_s"]
 
 
 def main() -> None:
@@ -71,15 +64,15 @@ def case_row(world: str, layout: str, n: int, arms: str, drive: str | None, n_ru
     s = scenario(world, n, drive, arms)
     t0 = time.perf_counter()
     try:
-        maps2, footprint = planning_times(s)
         runs = [measure(s, None, 1, verdict=True) for _ in range(n_runs)]
     except Exception as e:  # noqa: BLE001 - a case that does not plan or run: say so and go on
         return f"{label} {type(e).__name__}: {str(e).splitlines()[0]} ({time.perf_counter() - t0:.0f} s)"
-    med = {k: statistics.median(r[k] for r in runs) for k in ("rtf", "ik_p50_ms", "ik_p99_ms", "ik_failures")}
+    med = {k: statistics.median(r[k] for r in runs)
+           for k in ("maps2_time_s", "footprint_time_s", "rtf", "ik_p50_ms", "ik_p99_ms", "ik_failures")}
     failed = [r for r in runs if not r["success"]]
     verdict = f"{len(runs) - len(failed)}/{len(runs)}" + (f" ({failed[0]['failure_reasons'][0]})" if failed else "")
-    return (f"{label} {maps2:>8.2f} {footprint:>9.2f} {med['rtf']:>5.2f} {med['ik_p50_ms']:>7.1f} "
-            f"{med['ik_p99_ms']:>7.1f} {med['ik_failures']:>5.0f} {verdict}")
+    return (f"{label} {med['maps2_time_s']:>8.2f} {med['footprint_time_s']:>9.2f} {med['rtf']:>5.2f} "
+            f"{med['ik_p50_ms']:>7.1f} {med['ik_p99_ms']:>7.1f} {med['ik_failures']:>5.0f} {verdict}")
 
 
 if __name__ == "__main__":
